@@ -1,0 +1,103 @@
+# Linkage Studio build. `make run` starts the daemon, `make test` runs the whole suite,
+# `make bench` prints the benchmarks. Debian packages come from docker/packages.txt.
+
+CC      ?= gcc
+CFLAGS  ?= -g -O2
+CFLAGS  += -std=c11 -D_DEFAULT_SOURCE -D_GNU_SOURCE -Iinclude -Iserver -pthread
+WARN    := -Wall -Wextra -Wpedantic -Wstrict-prototypes -Wmissing-prototypes \
+           -Wold-style-definition -Wpointer-arith -Wvla -Wwrite-strings \
+           -Wformat-security -fno-common -Wno-format-truncation
+ifdef DEVELOPER
+WARN    += -Werror
+endif
+LDLIBS_CORE := -lklu -llapacke -lopenblas -lm
+LDLIBS_IO   := -ljansson
+LDLIBS_D    := -lmicrohttpd -lsqlite3 -luv -largon2
+LDFLAGS ?=
+LDFLAGS += -pthread
+
+# make SANITIZE=1 (address,undefined) | make SANITIZE=thread | SANITIZE=address,...
+ifdef SANITIZE
+ifeq ($(SANITIZE),1)
+override SANITIZE := address,undefined
+endif
+CFLAGS  += -fsanitize=$(SANITIZE) -fno-sanitize-recover=all -fno-omit-frame-pointer
+LDFLAGS += -fsanitize=$(SANITIZE)
+BUILD   ?= build-san
+endif
+BUILD   ?= build
+
+CORE_SRC   := $(wildcard server/core/*.c)
+IO_SRC     := $(wildcard server/io/*.c)
+CLI_SRC    := $(wildcard server/cli/*.c)
+DAEMON_SRC := $(wildcard server/main.c server/http/*.c server/store/*.c server/jobs/*.c)
+UNIT_SRC   := $(wildcard tests/unit/*.c tests/unit/*/*.c)
+BENCH_SRC  := $(wildcard bench/*.c)
+
+obj = $(patsubst %.c,$(BUILD)/obj/%.o,$(1))
+
+LIBLK   := $(BUILD)/liblk.a
+LIBLKIO := $(BUILD)/liblkio.a
+LINKAGE := $(BUILD)/linkage
+DAEMON  := $(BUILD)/linkaged
+UNIT    := $(BUILD)/test_unit
+
+PREFIX  ?= /usr/local
+
+.PHONY: all deps deps-test deps-bench run test check bench clean install
+all: deps $(LIBLK) $(LIBLKIO) $(LINKAGE) $(if $(DAEMON_SRC),$(DAEMON)) $(UNIT)
+
+deps:
+	@docker/deps.sh build
+deps-test:
+	@docker/deps.sh build test
+deps-bench:
+	@docker/deps.sh build bench
+
+$(BUILD)/obj/%.o: %.c
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) $(WARN) -MMD -MP -c $< -o $@
+
+$(LIBLK): $(call obj,$(CORE_SRC))
+	@rm -f $@
+	ar rcs $@ $^
+$(LIBLKIO): $(call obj,$(IO_SRC))
+	@rm -f $@
+	ar rcs $@ $^
+
+$(LINKAGE): $(call obj,$(CLI_SRC)) $(LIBLKIO) $(LIBLK)
+	$(CC) $(LDFLAGS) -o $@ $^ $(LDLIBS_IO) $(LDLIBS_CORE)
+$(DAEMON): $(call obj,$(DAEMON_SRC)) $(LIBLKIO) $(LIBLK)
+	$(CC) $(LDFLAGS) -o $@ $^ $(LDLIBS_D) $(LDLIBS_IO) $(LDLIBS_CORE)
+$(UNIT): $(call obj,$(UNIT_SRC)) $(LIBLKIO) $(LIBLK)
+	$(CC) $(LDFLAGS) -o $@ $^ $(LDLIBS_IO) $(LDLIBS_CORE)
+
+$(BUILD)/bench_core: $(call obj,$(BENCH_SRC)) $(LIBLKIO) $(LIBLK)
+	$(CC) $(LDFLAGS) -o $@ $^ -lslvs $(LDLIBS_IO) $(LDLIBS_CORE)
+
+run: all
+	@mkdir -p var
+	$(if $(DAEMON_SRC),$(DAEMON) --db var/linkage.db --web web,$(LINKAGE) check ../shared/characters/satyr-leg.json)
+
+# The whole suite; prints one closing line "N passed, N failed".
+test: deps-test all
+	@BUILD=$(BUILD) tests/run.sh
+
+# Tests plus the structural checks: the core references no I/O library.
+check: test
+	@if nm -u $(LIBLK) | grep -E 'json_|MHD_|sqlite3_|uv_|printf$$|fopen|exit$$' ; then \
+	    echo "check: liblk.a references I/O symbols (above)"; exit 1; fi
+	@echo "check: liblk.a is free of I/O"
+
+bench: deps-bench all $(BUILD)/bench_core
+	$(BUILD)/bench_core
+
+install: all
+	install -d $(DESTDIR)$(PREFIX)/bin
+	install -m 755 $(LINKAGE) $(DESTDIR)$(PREFIX)/bin/
+	$(if $(DAEMON_SRC),install -m 755 $(DAEMON) $(DESTDIR)$(PREFIX)/bin/)
+
+clean:
+	rm -rf build build-san
+
+-include $(shell find $(BUILD)/obj -name '*.d' 2>/dev/null)

@@ -1,0 +1,64 @@
+/*
+ * JSON in and out: the linkage-assembly document (shared FORMAT.md) and the
+ * linkage-motion document, with jansson. This layer (liblkio.a) sits between the core
+ * (liblk.a, no I/O) and the programs: the `linkage` command and the `linkaged` daemon.
+ *
+ * Reading validates everything and reports the first problem with its JSON path
+ * ("$.pins[2].b: unknown component 'shinn'"); unknown fields are kept in the assembly's
+ * `extra` strings and written back.
+ *
+ * Thread-safety: every function is safe from any thread on distinct arguments.
+ */
+#ifndef LK_IO_H
+#define LK_IO_H
+
+#include <jansson.h>
+#include <stddef.h>
+
+#include "lk/assembly.h"
+#include "lk/solve.h"
+
+/* Largest document the readers accept, bytes. */
+#define LK_IO_MAX_DOCUMENT (16u << 20)
+/* Deepest JSON nesting the readers accept. */
+#define LK_IO_MAX_DEPTH 32
+
+/*
+ * Parse and validate a linkage-assembly document from `text` (`len` bytes, need not be
+ * NUL-terminated) into uninitialised `out`. Returns 0, or LK_EFORMAT / LK_EDOF /
+ * LK_ETOOBIG / LK_ENOMEM with `err` saying what and where (JSON syntax errors carry line
+ * and column in `err->text`). On failure `out` is left empty (released).
+ */
+int lk_io_read_assembly(const char *text, size_t len, struct lk_assembly *out,
+                        struct lk_error *err);
+
+/* The same from a file; `err` names the file on open/read errors. */
+int lk_io_read_assembly_file(const char *path, struct lk_assembly *out,
+                             struct lk_error *err);
+
+/* The same from a parsed document (borrowed). */
+int lk_io_assembly_from_json(const json_t *doc, struct lk_assembly *out,
+                             struct lk_error *err);
+
+/* A new JSON document for `a` (caller decrefs), or NULL when out of memory. */
+json_t *lk_io_assembly_to_json(const struct lk_assembly *a);
+
+/* The document as text, 2-space indented, ending in a newline; caller frees. */
+char *lk_io_write_assembly(const struct lk_assembly *a);
+
+/* The linkage-motion document for a simulation of `a` (caller decrefs). */
+json_t *lk_io_motion_to_json(const struct lk_assembly *a, const struct lk_motion *m);
+
+/*
+ * Parse JSON text with the readers' limits (size, nesting depth, duplicate keys,
+ * numbers that overflow); caller decrefs. NULL with `err` set on failure.
+ */
+json_t *lk_io_parse(const char *text, size_t len, struct lk_error *err);
+
+/* Read a whole file (at most `max` bytes) into a NUL-terminated buffer; caller frees. */
+char *lk_io_slurp(const char *path, size_t max, size_t *len, struct lk_error *err);
+
+/* Write `len` bytes to `path` atomically (temporary file, fsync, rename). 0 or -errno. */
+int lk_io_write_file(const char *path, const char *data, size_t len);
+
+#endif

@@ -1,0 +1,49 @@
+/*
+ * Declarations shared inside the core (liblk.a) but not part of its public interface.
+ */
+#ifndef LK_INTERNAL_H
+#define LK_INTERNAL_H
+
+#include <stddef.h>
+
+#include "lk/assembly.h"
+
+/* strdup that accepts NULL (returns NULL) and reports failure through *fail. */
+char *lk__strdup(const char *s, int *fail);
+
+/* Grow an array of `size`-byte items to hold at least `need`; 0 or LK_ENOMEM. */
+int lk__grow(void **arr, int *cap, int need, size_t size);
+
+/* Wrap an angle difference to (-pi, pi]. */
+double lk__wrap(double a);
+
+/* Number of components whose `fixed` flag is set. */
+int lk__fixed_count(const struct lk_assembly *a);
+
+#endif
+
+/* ---------------------------------------------------------------- linear algebra */
+
+/*
+ * Factorisations of the square constraint Jacobian, m x m. The sparsity pattern is given
+ * once (column-major list of (row, col) entries); values are then set per factorisation
+ * in the same order. Two backends: dense LU with partial pivoting (LAPACK dgetrf), for
+ * small systems, and sparse LU (SuiteSparse KLU, pattern analysed once, refactored with
+ * the same pivot order while that stays accurate), for large ones.
+ */
+struct lk__lin;
+
+struct lk__lin *lk__lin_new(int m, int nnz, const int *rows, const int *cols, int sparse);
+void lk__lin_free(struct lk__lin *l);
+/* Value array of the nnz entries, in pattern order; fill it before lk__lin_factor(). */
+double *lk__lin_values(struct lk__lin *l);
+/* Factor the current values. 0, or LK_ESINGULAR when a pivot is (numerically) zero. */
+int lk__lin_factor(struct lk__lin *l);
+/* Solve A x = b (trans = 0) or A^T x = b (trans = 1) in place, with the last factors. */
+void lk__lin_solve(struct lk__lin *l, double *b, int trans);
+/* Sign of det(A) from the last factors: +1 or -1. */
+int lk__lin_det_sign(const struct lk__lin *l);
+/* The matrix as dense column-major m x m (for fallbacks and checks). */
+void lk__lin_dense(const struct lk__lin *l, double *out);
+/* Whether this factorisation uses the sparse backend. */
+int lk__lin_is_sparse(const struct lk__lin *l);

@@ -1,0 +1,236 @@
+/*
+ * Factorisations of the constraint Jacobian for the Newton solver and the inverse
+ * iteration that estimates its smallest singular value.
+ *
+ * Dense backend: the matrix is scattered into a column-major array and factored by
+ * LAPACK's dgetrf with partial pivoting. Sparse backend: SuiteSparse KLU on the fixed
+ * pattern. The pattern is analysed once (BTF + AMD); the first factorisation chooses
+ * pivots, later ones reuse them (klu_refactor) as long as the reciprocal pivot growth
+ * stays healthy, and factor afresh otherwise, so poses near singular still get a pivoted
+ * factorisation.
+ */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <lapacke.h>
+#include <suitesparse/klu.h>
+
+#include "core/internal.h"
+
+struct lk__lin {
+    int m, nnz, sparse;
+    double *vals; /* nnz values, pattern order */
+    int *rows, *cols;
+    /* dense */
+    double *a;
+    lapack_int *ipiv;
+    /* sparse: CSC of the pattern; perm maps pattern entry -> CSC slot */
+    int *ap, *ai, *perm;
+    double *ax;
+    klu_symbolic *sym;
+    klu_numeric *num;
+    klu_common common;
+    double *work; /* m */
+};
+
+static int cmp_entry(const void *x, const void *y, void *ctx)
+{
+    const struct lk__lin *l = ctx;
+    int i = *(const int *)x, j = *(const int *)y;
+    if (l->cols[i] != l->cols[j])
+        return l->cols[i] - l->cols[j];
+    return l->rows[i] - l->rows[j];
+}
+
+struct lk__lin *lk__lin_new(int m, int nnz, const int *rows, const int *cols, int sparse)
+{
+    struct lk__lin *l = calloc(1, sizeof *l);
+    if (!l)
+        return NULL;
+    l->m = m;
+    l->nnz = nnz;
+    l->sparse = sparse;
+    l->vals = calloc((size_t)nnz + 1, sizeof *l->vals);
+    l->rows = malloc(((size_t)nnz + 1) * sizeof *l->rows);
+    l->cols = malloc(((size_t)nnz + 1) * sizeof *l->cols);
+    l->work = malloc((size_t)m * sizeof *l->work);
+    if (!l->vals || !l->rows || !l->cols || !l->work)
+        goto fail;
+    memcpy(l->rows, rows, (size_t)nnz * sizeof *rows);
+    memcpy(l->cols, cols, (size_t)nnz * sizeof *cols);
+    l->a = calloc((size_t)m * m, sizeof *l->a);
+    l->ipiv = malloc((size_t)m * sizeof *l->ipiv);
+    if (!l->a || !l->ipiv)
+        goto fail;
+    if (!sparse)
+        return l;
+
+    /* CSC pattern; duplicate (row, col) entries share one slot and are summed. */
+    int *order = malloc((size_t)nnz * sizeof *order);
+    l->perm = malloc((size_t)nnz * sizeof *l->perm);
+    l->ap = calloc((size_t)m + 1, sizeof *l->ap);
+    l->ai = malloc((size_t)nnz * sizeof *l->ai);
+    l->ax = calloc((size_t)nnz, sizeof *l->ax);
+    if (!order || !l->perm || !l->ap || !l->ai || !l->ax) {
+        free(order);
+        goto fail;
+    }
+    for (int i = 0; i < nnz; i++)
+        order[i] = i;
+    qsort_r(order, (size_t)nnz, sizeof *order, cmp_entry, l);
+    int slots = 0;
+    for (int k = 0; k < nnz; k++) {
+        int e = order[k];
+        if (k > 0 && rows[e] == rows[order[k - 1]] && cols[e] == cols[order[k - 1]]) {
+            l->perm[e] = slots - 1;
+            continue;
+        }
+        l->ai[slots] = rows[e];
+        l->ap[cols[e] + 1]++;
+        l->perm[e] = slots++;
+    }
+    free(order);
+    for (int c = 0; c < m; c++)
+        l->ap[c + 1] += l->ap[c];
+    klu_defaults(&l->common);
+    l->common.halt_if_singular = 1;
+    l->sym = klu_analyze(m, l->ap, l->ai, &l->common);
+    if (!l->sym)
+        goto fail;
+    return l;
+fail:
+    lk__lin_free(l);
+    return NULL;
+}
+
+void lk__lin_free(struct lk__lin *l)
+{
+    if (!l)
+        return;
+    if (l->num)
+        klu_free_numeric(&l->num, &l->common);
+    if (l->sym)
+        klu_free_symbolic(&l->sym, &l->common);
+    free(l->vals);
+    free(l->rows);
+    free(l->cols);
+    free(l->a);
+    free(l->ipiv);
+    free(l->ap);
+    free(l->ai);
+    free(l->ax);
+    free(l->perm);
+    free(l->work);
+    free(l);
+}
+
+double *lk__lin_values(struct lk__lin *l)
+{
+    return l->vals;
+}
+
+int lk__lin_is_sparse(const struct lk__lin *l)
+{
+    return l->sparse;
+}
+
+void lk__lin_dense(const struct lk__lin *l, double *out)
+{
+    memset(out, 0, (size_t)l->m * l->m * sizeof *out);
+    for (int e = 0; e < l->nnz; e++)
+        out[(size_t)l->cols[e] * l->m + l->rows[e]] += l->vals[e];
+}
+
+/* Reciprocal pivot growth below this makes a refactorisation with old pivots suspect. */
+#define RGROWTH_MIN 1e-8
+
+static int factor_sparse(struct lk__lin *l)
+{
+    memset(l->ax, 0, (size_t)l->ap[l->m] * sizeof *l->ax);
+    for (int e = 0; e < l->nnz; e++)
+        l->ax[l->perm[e]] += l->vals[e];
+    if (l->num) {
+        if (klu_refactor(l->ap, l->ai, l->ax, l->sym, l->num, &l->common) &&
+            l->common.status == KLU_OK &&
+            klu_rgrowth(l->ap, l->ai, l->ax, l->sym, l->num, &l->common) &&
+            l->common.rgrowth > RGROWTH_MIN) {
+            return 0;
+        }
+        klu_free_numeric(&l->num, &l->common);
+    }
+    l->common.status = KLU_OK;
+    l->num = klu_factor(l->ap, l->ai, l->ax, l->sym, &l->common);
+    if (!l->num || l->common.status != KLU_OK) {
+        if (l->num)
+            klu_free_numeric(&l->num, &l->common);
+        return LK_ESINGULAR;
+    }
+    return 0;
+}
+
+int lk__lin_factor(struct lk__lin *l)
+{
+    if (l->sparse)
+        return factor_sparse(l);
+    lk__lin_dense(l, l->a);
+    lapack_int info = LAPACKE_dgetrf_work(LAPACK_COL_MAJOR, l->m, l->m, l->a, l->m, l->ipiv);
+    if (info != 0)
+        return LK_ESINGULAR;
+    return 0;
+}
+
+void lk__lin_solve(struct lk__lin *l, double *b, int trans)
+{
+    if (l->sparse) {
+        if (trans)
+            klu_tsolve(l->sym, l->num, l->m, 1, b, &l->common);
+        else
+            klu_solve(l->sym, l->num, l->m, 1, b, &l->common);
+        return;
+    }
+    LAPACKE_dgetrs_work(LAPACK_COL_MAJOR, trans ? 'T' : 'N', l->m, 1, l->a, l->m, l->ipiv, b,
+                        l->m);
+}
+
+/* Parity of a permutation p of 0..n-1: +1 even, -1 odd. `seen` is scratch of n. */
+static int perm_sign(const int *p, int n, double *seen)
+{
+    int sign = 1;
+    memset(seen, 0, (size_t)n * sizeof *seen);
+    for (int i = 0; i < n; i++) {
+        if (seen[i] != 0)
+            continue;
+        int len = 0;
+        for (int j = i; seen[j] == 0; j = p[j]) {
+            seen[j] = 1;
+            len++;
+        }
+        if (len % 2 == 0)
+            sign = -sign;
+    }
+    return sign;
+}
+
+int lk__lin_det_sign(const struct lk__lin *l)
+{
+    int sign = 1;
+    if (l->sparse) {
+        if (!l->num)
+            return 1;
+        const double *ud = l->num->Udiag;
+        for (int i = 0; i < l->m; i++)
+            if (ud[i] < 0)
+                sign = -sign;
+        sign *= perm_sign(l->num->Pnum, l->m, l->work);
+        sign *= perm_sign(l->sym->Q, l->m, l->work);
+        return sign;
+    }
+    for (int i = 0; i < l->m; i++) {
+        if (l->a[(size_t)i * l->m + i] < 0)
+            sign = -sign;
+        if (l->ipiv[i] != i + 1)
+            sign = -sign;
+    }
+    return sign;
+}

@@ -1,0 +1,795 @@
+/*
+ * The kinematic solver: constraints and their analytic Jacobian, Newton's method with a
+ * damped least-squares fallback, the motion cycle with a tangent predictor, adaptive
+ * sub-steps and branch tracking, and sigma_min of the normalised Jacobian by inverse
+ * iteration on the factorisation Newton already made.
+ *
+ * Units. The solver works on the normalised state s = (alpha, x / L, y / L) per
+ * component, with pin points q / L. The constraint rows then measure lengths in units of
+ * L and the x, y columns are multiplied by L: the Jacobian of these constraints is
+ * exactly FORMAT.md's normalised Jacobian, and every tolerance below is dimensionless.
+ *
+ * Row order: pins (2 rows each), then motors (1 row), then fixed components (3 rows), in
+ * file order, as FORMAT.md stacks them.
+ */
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <lapacke.h>
+
+#include "core/internal.h"
+#include "lk/solve.h"
+
+/* Residual (max-norm, normalised units) at which Newton stops. */
+#define NEWTON_TOL 1e-12
+#define NEWTON_MAX_ITER 12
+/* Sub-steps per sample at the most: 2^MAX_HALVINGS. */
+#define MAX_HALVINGS 12
+/* A converged step whose Newton correction exceeds this share of the predicted move
+ * (plus an absolute allowance) is taken as a jump to another branch and retried
+ * smaller. */
+#define JUMP_RATIO 0.5
+#define JUMP_ABS 1e-6
+/* No component may move more than this (radians / L) in one accepted sub-step. */
+#define MAX_MOVE 0.35
+/* Closure tolerance (normalised) between the pose at t = 1 and at t = 0. */
+#define CLOSURE_TOL 1e-6
+/* Inverse iteration for sigma_min: relative tolerance and iteration cap. */
+#define SIGMA_TOL 1e-13
+#define SIGMA_MAX_ITER 60
+/* Systems at least this large use the sparse (KLU) backend. */
+#define SPARSE_MIN_ROWS 30
+
+struct lk_solver {
+    const struct lk_assembly *a;
+    int n, m; /* components, equations (= 3n) */
+    double L;
+    int n_fixed;
+    int *fixed; /* component indices of fixed components */
+    struct lk__lin *lin;
+    int nnz;
+    /* Per pin: value slots of its 12 Jacobian entries; per motor: 2 slots; fixed: 3. */
+    int *slot_pin, *slot_motor, *slot_fixed;
+    double *s, *s_prev, *s_pred, *c, *dx, *tan, *v, *w, *fix0, *dense, *tmp;
+    double *qn; /* normalised pin points, 4 per pin */
+    double *dmt; /* motor rates dm/dt at the current t */
+    int factored; /* factors are those of J at s */
+};
+
+/* ---------------------------------------------------------------- pattern */
+
+static int build_pattern(struct lk_solver *S)
+{
+    const struct lk_assembly *a = S->a;
+    int cap = 12 * a->n_pins + 2 * a->n_motors + 3 * S->n_fixed;
+    int *rows = malloc((size_t)cap * sizeof *rows), *cols = malloc((size_t)cap * sizeof *cols);
+    if (!rows || !cols) {
+        free(rows);
+        free(cols);
+        return LK_ENOMEM;
+    }
+    int e = 0;
+#define ADD(r, c) (rows[e] = (r), cols[e] = (c), e++)
+    for (int k = 0; k < a->n_pins; k++) {
+        const struct lk_pin *p = &a->pins[k];
+        S->slot_pin[k] = e;
+        for (int r = 0; r < 2; r++) {
+            for (int j = 0; j < 3; j++)
+                ADD(2 * k + r, 3 * p->a + j);
+            for (int j = 0; j < 3; j++)
+                ADD(2 * k + r, 3 * p->b + j);
+        }
+    }
+    int row = 2 * a->n_pins;
+    for (int k = 0; k < a->n_motors; k++) {
+        const struct lk_pin *p = &a->pins[a->motors[k].pin];
+        S->slot_motor[k] = e;
+        ADD(row + k, 3 * p->a);
+        ADD(row + k, 3 * p->b);
+    }
+    row += a->n_motors;
+    for (int k = 0; k < S->n_fixed; k++) {
+        S->slot_fixed[k] = e;
+        for (int j = 0; j < 3; j++)
+            ADD(row + 3 * k + j, 3 * S->fixed[k] + j);
+    }
+#undef ADD
+    S->nnz = e;
+    S->lin = lk__lin_new(S->m, e, rows, cols, S->m >= SPARSE_MIN_ROWS);
+    free(rows);
+    free(cols);
+    return S->lin ? 0 : LK_ENOMEM;
+}
+
+/* ---------------------------------------------------------------- life cycle */
+
+void lk_solver_free(struct lk_solver *S)
+{
+    if (!S)
+        return;
+    lk__lin_free(S->lin);
+    free(S->fixed);
+    free(S->slot_pin);
+    free(S->slot_motor);
+    free(S->slot_fixed);
+    free(S->s);
+    free(S->qn);
+    free(S->dmt);
+    free(S);
+}
+
+struct lk_solver *lk_solver_new(const struct lk_assembly *a, struct lk_error *err)
+{
+    lk_error_clear(err);
+    int rc = lk_assembly_check(a, err);
+    if (rc)
+        return NULL;
+    struct lk_solver *S = calloc(1, sizeof *S);
+    if (!S) {
+        lk_error_set(err, LK_ENOMEM, -1, NULL, "out of memory");
+        return NULL;
+    }
+    S->a = a;
+    S->n = a->n_comps;
+    S->m = 3 * a->n_comps;
+    S->n_fixed = lk__fixed_count(a);
+    size_t m = (size_t)S->m;
+    S->fixed = malloc(((size_t)S->n_fixed + 1) * sizeof *S->fixed);
+    S->slot_pin = malloc(((size_t)a->n_pins + 1) * sizeof *S->slot_pin);
+    S->slot_motor = malloc(((size_t)a->n_motors + 1) * sizeof *S->slot_motor);
+    S->slot_fixed = malloc(((size_t)S->n_fixed + 1) * sizeof *S->slot_fixed);
+    /* One block for the vectors: s, s_prev, s_pred, c, dx, tan, v, w, fix0, tmp (m each)
+     * and the dense matrix (m * m). */
+    S->s = malloc((10 * m + m * m) * sizeof *S->s);
+    S->qn = malloc(((size_t)a->n_pins * 4 + 1) * sizeof *S->qn);
+    S->dmt = malloc(((size_t)a->n_motors + 1) * sizeof *S->dmt);
+    if (!S->fixed || !S->slot_pin || !S->slot_motor || !S->slot_fixed || !S->s || !S->qn ||
+        !S->dmt)
+        goto nomem;
+    S->s_prev = S->s + m;
+    S->s_pred = S->s + 2 * m;
+    S->c = S->s + 3 * m;
+    S->dx = S->s + 4 * m;
+    S->tan = S->s + 5 * m;
+    S->v = S->s + 6 * m;
+    S->w = S->s + 7 * m;
+    S->fix0 = S->s + 8 * m;
+    S->tmp = S->s + 9 * m;
+    S->dense = S->s + 10 * m;
+    for (int i = 0, k = 0; i < a->n_comps; i++)
+        if (a->comps[i].fixed)
+            S->fixed[k++] = i;
+    if (build_pattern(S))
+        goto nomem;
+    return S;
+nomem:
+    lk_error_set(err, LK_ENOMEM, -1, NULL, "out of memory");
+    lk_solver_free(S);
+    return NULL;
+}
+
+/* ---------------------------------------------------------------- constraints */
+
+/* Re-read the assembly's numbers: L, normalised pin points, fixed poses. */
+static void load_parameters(struct lk_solver *S)
+{
+    const struct lk_assembly *a = S->a;
+    S->L = lk_assembly_length(a);
+    double inv = 1.0 / S->L;
+    for (int k = 0; k < a->n_pins; k++) {
+        const struct lk_pin *p = &a->pins[k];
+        S->qn[4 * k + 0] = p->qa[0] * inv;
+        S->qn[4 * k + 1] = p->qa[1] * inv;
+        S->qn[4 * k + 2] = p->qb[0] * inv;
+        S->qn[4 * k + 3] = p->qb[1] * inv;
+    }
+    for (int k = 0; k < S->n_fixed; k++) {
+        const double *st = a->comps[S->fixed[k]].state;
+        S->fix0[3 * k + 0] = st[0];
+        S->fix0[3 * k + 1] = st[1] * inv;
+        S->fix0[3 * k + 2] = st[2] * inv;
+    }
+}
+
+/* Residual C(s, t) into c; motor rates into S->dmt. Returns the max-norm. */
+static double residual(struct lk_solver *S, const double *s, double t, double *c)
+{
+    const struct lk_assembly *a = S->a;
+    double worst = 0;
+    for (int k = 0; k < a->n_pins; k++) {
+        const struct lk_pin *p = &a->pins[k];
+        const double *sa = s + 3 * p->a, *sb = s + 3 * p->b, *q = S->qn + 4 * k;
+        double ca = cos(sa[0]), sna = sin(sa[0]), cb = cos(sb[0]), snb = sin(sb[0]);
+        c[2 * k] = ca * q[0] - sna * q[1] + sa[1] - (cb * q[2] - snb * q[3] + sb[1]);
+        c[2 * k + 1] = sna * q[0] + ca * q[1] + sa[2] - (snb * q[2] + cb * q[3] + sb[2]);
+    }
+    int row = 2 * a->n_pins;
+    for (int k = 0; k < a->n_motors; k++) {
+        const struct lk_pin *p = &a->pins[a->motors[k].pin];
+        double target = lk_motor_angle(&a->motors[k], t, &S->dmt[k]);
+        c[row + k] = s[3 * p->b] - s[3 * p->a] - target;
+    }
+    row += a->n_motors;
+    for (int k = 0; k < S->n_fixed; k++)
+        for (int j = 0; j < 3; j++)
+            c[row + 3 * k + j] = s[3 * S->fixed[k] + j] - S->fix0[3 * k + j];
+    for (int i = 0; i < S->m; i++)
+        if (!(fabs(c[i]) <= worst))
+            worst = isnan(c[i]) ? INFINITY : fabs(c[i]);
+    return worst;
+}
+
+/* Jacobian values at s into the factorisation's value array (pattern order). */
+static void jacobian(struct lk_solver *S, const double *s)
+{
+    const struct lk_assembly *a = S->a;
+    double *v = lk__lin_values(S->lin);
+    for (int k = 0; k < a->n_pins; k++) {
+        const struct lk_pin *p = &a->pins[k];
+        const double *sa = s + 3 * p->a, *sb = s + 3 * p->b, *q = S->qn + 4 * k;
+        double ca = cos(sa[0]), sna = sin(sa[0]), cb = cos(sb[0]), snb = sin(sb[0]);
+        /* d(R q)/d alpha = (-(R q)_y, (R q)_x) */
+        double rax = ca * q[0] - sna * q[1], ray = sna * q[0] + ca * q[1];
+        double rbx = cb * q[2] - snb * q[3], rby = snb * q[2] + cb * q[3];
+        double *e = v + S->slot_pin[k];
+        e[0] = -ray, e[1] = 1, e[2] = 0, e[3] = rby, e[4] = -1, e[5] = 0;
+        e[6] = rax, e[7] = 0, e[8] = 1, e[9] = -rbx, e[10] = 0, e[11] = -1;
+    }
+    for (int k = 0; k < a->n_motors; k++) {
+        double *e = v + S->slot_motor[k];
+        e[0] = -1, e[1] = 1;
+    }
+    for (int k = 0; k < S->n_fixed; k++) {
+        double *e = v + S->slot_fixed[k];
+        e[0] = e[1] = e[2] = 1;
+    }
+}
+
+/* Factor J(s); marks S->factored. */
+static int factor_at(struct lk_solver *S, const double *s)
+{
+    jacobian(S, s);
+    int rc = lk__lin_factor(S->lin);
+    S->factored = rc == 0;
+    return rc;
+}
+
+/* ---------------------------------------------------------------- Newton */
+
+/*
+ * Damped least-squares step (Levenberg-Marquardt) for when J is singular:
+ * (J^T J + mu I) dx = -J^T c, dense. Returns 0 or LK_ESINGULAR.
+ */
+static int damped_step(struct lk_solver *S, double mu)
+{
+    int m = S->m;
+    double *J = S->dense;
+    lk__lin_dense(S->lin, J);
+    double *A = malloc((size_t)m * m * sizeof *A);
+    if (!A)
+        return LK_ENOMEM;
+    for (int i = 0; i < m; i++) {
+        for (int j = 0; j <= i; j++) {
+            double sum = 0;
+            for (int k = 0; k < m; k++)
+                sum += J[(size_t)i * m + k] * J[(size_t)j * m + k];
+            A[(size_t)i * m + j] = A[(size_t)j * m + i] = sum;
+        }
+        A[(size_t)i * m + i] += mu;
+        double g = 0;
+        for (int k = 0; k < m; k++)
+            g += J[(size_t)i * m + k] * S->c[k];
+        S->dx[i] = -g;
+    }
+    lapack_int info = LAPACKE_dposv(LAPACK_COL_MAJOR, 'L', m, 1, A, m, S->dx, m);
+    free(A);
+    return info == 0 ? 0 : LK_ESINGULAR;
+}
+
+/*
+ * Newton on C(s, t) = 0 from S->s. On success S->s holds the solution and the factors
+ * are those of J at it (for the tangent and sigma_min). Returns 0, LK_ENOCONVERGE.
+ * `damped` allows line search and Levenberg-Marquardt steps (first assembly only: along
+ * the cycle a solve that needs them is rejected and retried with a smaller step).
+ */
+static int newton(struct lk_solver *S, double t, int damped, int *iters, double *res_out)
+{
+    int m = S->m;
+    double r = residual(S, S->s, t, S->c);
+    double mu = 1e-6;
+    int it = 0;
+    for (; it < (damped ? 200 : NEWTON_MAX_ITER) && r > NEWTON_TOL; it++) {
+        if (!isfinite(r))
+            break;
+        int rc = factor_at(S, S->s);
+        if (rc == 0) {
+            for (int i = 0; i < m; i++)
+                S->dx[i] = -S->c[i];
+            lk__lin_solve(S->lin, S->dx, 0);
+        } else if (!damped || damped_step(S, mu) != 0) {
+            break;
+        }
+        if (!damped) {
+            for (int i = 0; i < m; i++)
+                S->s[i] += S->dx[i];
+            r = residual(S, S->s, t, S->c);
+            continue;
+        }
+        /* Backtracking on the residual norm, then LM with growing damping. */
+        double step = 1.0, rn = INFINITY;
+        for (int ls = 0; ls < 30; ls++) {
+            for (int i = 0; i < m; i++)
+                S->tmp[i] = S->s[i] + step * S->dx[i];
+            rn = residual(S, S->tmp, t, S->c);
+            if (rn < r)
+                break;
+            step *= 0.5;
+        }
+        if (!(rn < r)) {
+            residual(S, S->s, t, S->c);
+            mu = mu < 1e6 ? mu * 100 : mu;
+            if (damped_step(S, mu) != 0)
+                break;
+            for (int i = 0; i < m; i++)
+                S->tmp[i] = S->s[i] + S->dx[i];
+            rn = residual(S, S->tmp, t, S->c);
+            if (!(rn < r))
+                continue;
+        }
+        memcpy(S->s, S->tmp, (size_t)m * sizeof *S->s);
+        r = rn;
+    }
+    *iters += it;
+    *res_out = r;
+    if (!(r <= NEWTON_TOL)) {
+        S->factored = 0;
+        return LK_ENOCONVERGE;
+    }
+    if (factor_at(S, S->s) != 0)
+        return LK_ESINGULAR;
+    residual(S, S->s, t, S->c); /* motor rates at t for the tangent */
+    return 0;
+}
+
+/* Tangent ds/dt at the factored pose: J ds/dt = -dC/dt = motor rates (motor rows). */
+static void tangent(struct lk_solver *S)
+{
+    const struct lk_assembly *a = S->a;
+    memset(S->tan, 0, (size_t)S->m * sizeof *S->tan);
+    for (int k = 0; k < a->n_motors; k++)
+        S->tan[2 * a->n_pins + k] = S->dmt[k];
+    lk__lin_solve(S->lin, S->tan, 0);
+}
+
+/* ---------------------------------------------------------------- sigma_min */
+
+double lk_sigma_min_svd(const double *jac, int m)
+{
+    double *a = malloc((size_t)m * m * sizeof *a), *sv = malloc((size_t)m * sizeof *sv);
+    double out = NAN;
+    if (a && sv) {
+        memcpy(a, jac, (size_t)m * m * sizeof *a);
+        lapack_int info = LAPACKE_dgesdd(LAPACK_COL_MAJOR, 'N', m, m, a, m, sv, NULL, 1,
+                                         NULL, 1);
+        if (info == 0)
+            out = sv[m - 1];
+    }
+    free(a);
+    free(sv);
+    return out;
+}
+
+/*
+ * Smallest singular value of the factored J by inverse iteration on (J^T J)^-1 =
+ * J^-1 J^-T, two triangular solves per step, warm started from the previous sample's
+ * vector in S->v. For unit v, mu = |J^-T v|^2 is the Rayleigh quotient of (J^T J)^-1,
+ * which rises to 1 / sigma_min^2. When it has not settled within SIGMA_MAX_ITER (a
+ * cluster of small singular values), the SVD answers instead.
+ */
+static double sigma_min(struct lk_solver *S, int exact, int *fallbacks)
+{
+    int m = S->m;
+    if (!S->factored)
+        return 0.0;
+    if (exact) {
+        lk__lin_dense(S->lin, S->dense);
+        return lk_sigma_min_svd(S->dense, m);
+    }
+    double mu_old = 0;
+    for (int it = 0; it < SIGMA_MAX_ITER; it++) {
+        double nv = 0;
+        for (int i = 0; i < m; i++)
+            nv += S->v[i] * S->v[i];
+        nv = sqrt(nv);
+        if (!(nv > 0) || !isfinite(nv)) {
+            for (int i = 0; i < m; i++)
+                S->v[i] = 1.0 / sqrt((double)m) * (1 + 0.01 * (i % 7));
+            continue;
+        }
+        for (int i = 0; i < m; i++)
+            S->w[i] = S->v[i] / nv;
+        lk__lin_solve(S->lin, S->w, 1); /* w = J^-T v */
+        double mu = 0;
+        for (int i = 0; i < m; i++)
+            mu += S->w[i] * S->w[i];
+        memcpy(S->v, S->w, (size_t)m * sizeof *S->v);
+        lk__lin_solve(S->lin, S->v, 0); /* v = J^-1 J^-T v */
+        if (!isfinite(mu))
+            return 0.0;
+        if (it > 0 && fabs(mu - mu_old) <= SIGMA_TOL * mu)
+            return 1.0 / sqrt(mu);
+        mu_old = mu;
+    }
+    (*fallbacks)++;
+    lk__lin_dense(S->lin, S->dense);
+    return lk_sigma_min_svd(S->dense, m);
+}
+
+/* ---------------------------------------------------------------- the cycle */
+
+const char *lk_event_name(enum lk_event_kind kind)
+{
+    switch (kind) {
+    case LK_EVENT_LOCK:
+        return "lock";
+    case LK_EVENT_BRANCH_JUMP:
+        return "branch-jump";
+    case LK_EVENT_NO_CLOSURE:
+        return "no-closure";
+    }
+    return "unknown";
+}
+
+void lk_motion_release(struct lk_motion *m)
+{
+    free(m->states);
+    free(m->markers);
+    free(m->sigma_min);
+    free(m->residual);
+    free(m->events);
+    memset(m, 0, sizeof *m);
+}
+
+static int add_event(struct lk_motion *mo, int *cap, int sample, double t,
+                     enum lk_event_kind kind, const char *fmt, ...)
+    __attribute__((format(printf, 6, 7)));
+
+static int add_event(struct lk_motion *mo, int *cap, int sample, double t,
+                     enum lk_event_kind kind, const char *fmt, ...)
+{
+    if (lk__grow((void **)&mo->events, cap, mo->n_events + 1, sizeof *mo->events))
+        return LK_ENOMEM;
+    struct lk_event *e = &mo->events[mo->n_events++];
+    e->sample = sample;
+    e->t = t;
+    e->kind = kind;
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(e->detail, sizeof e->detail, fmt, ap);
+    va_end(ap);
+    return 0;
+}
+
+/* Write the pose S->s (normalised) as world states and markers of sample j. */
+static void record(struct lk_solver *S, struct lk_motion *mo, int j)
+{
+    const struct lk_assembly *a = S->a;
+    double *st = mo->states + (size_t)j * S->n * 3;
+    for (int i = 0; i < S->n; i++) {
+        st[3 * i] = S->s[3 * i];
+        st[3 * i + 1] = S->s[3 * i + 1] * S->L;
+        st[3 * i + 2] = S->s[3 * i + 2] * S->L;
+    }
+    double *mk = mo->markers + (size_t)j * a->n_markers * 2;
+    for (int k = 0; k < a->n_markers; k++)
+        lk_world_point(st + 3 * a->markers[k].component, a->markers[k].q, mk + 2 * k);
+}
+
+/*
+ * Advance S->s from phase t0 to t1 by predictor-corrector sub-steps. Returns 0, or
+ * LK_ELOCK when no solution could be followed (S->s then holds the last good pose).
+ * Sets *jumped when a step had to be accepted although it moved unlike the prediction
+ * or passed a sign change of det J (a singular pose).
+ */
+static int advance(struct lk_solver *S, double t0, double t1, int *sign, int *jumped,
+                   struct lk_motion *mo, double *res)
+{
+    int m = S->m;
+    double t = t0, h = t1 - t0, hmin = (t1 - t0) / (1 << MAX_HALVINGS);
+    *jumped = 0;
+    while (t < t1 - 1e-15) {
+        if (t + h > t1)
+            h = t1 - t;
+        memcpy(S->s_prev, S->s, (size_t)m * sizeof *S->s);
+        tangent(S); /* factors are J at s_prev, rates at t */
+        for (int i = 0; i < m; i++)
+            S->s[i] = S->s_prev[i] + h * S->tan[i];
+        memcpy(S->s_pred, S->s, (size_t)m * sizeof *S->s);
+        int rc = newton(S, t + h, 0, &mo->newton_iterations, res);
+        int ok = rc == 0;
+        if (ok) {
+            double pred = 0, corr = 0, move = 0;
+            for (int i = 0; i < m; i++) {
+                pred = fmax(pred, fabs(S->s_pred[i] - S->s_prev[i]));
+                corr = fmax(corr, fabs(S->s[i] - S->s_pred[i]));
+                move = fmax(move, fabs(S->s[i] - S->s_prev[i]));
+            }
+            int smooth = corr <= JUMP_RATIO * pred + JUMP_ABS && move <= MAX_MOVE;
+            int sg = lk__lin_det_sign(S->lin);
+            if (!smooth || sg != *sign) {
+                if (h > hmin) {
+                    ok = 0; /* retry smaller before deciding */
+                } else {
+                    *jumped = 1;
+                }
+            }
+            if (ok)
+                *sign = sg;
+        }
+        if (ok) {
+            t += h;
+            if (h < t1 - t0)
+                mo->substeps++;
+            h = fmin(2 * h, t1 - t0);
+            continue;
+        }
+        /* Restore and halve. */
+        memcpy(S->s, S->s_prev, (size_t)m * sizeof *S->s);
+        if (h <= hmin) {
+            residual(S, S->s, t, S->c);
+            factor_at(S, S->s);
+            return LK_ELOCK;
+        }
+        h *= 0.5;
+        if (factor_at(S, S->s) != 0)
+            return LK_ELOCK;
+        residual(S, S->s, t, S->c);
+    }
+    return 0;
+}
+
+static int alloc_motion(struct lk_motion *mo, int N, int n, int nm)
+{
+    memset(mo, 0, sizeof *mo);
+    mo->samples = N;
+    mo->n_comps = n;
+    mo->n_markers = nm;
+    mo->states = malloc((size_t)N * n * 3 * sizeof(double));
+    mo->markers = malloc(((size_t)N * nm * 2 + 1) * sizeof(double));
+    mo->sigma_min = malloc((size_t)N * sizeof(double));
+    mo->residual = malloc((size_t)N * sizeof(double));
+    if (!mo->states || !mo->markers || !mo->sigma_min || !mo->residual) {
+        lk_motion_release(mo);
+        return LK_ENOMEM;
+    }
+    for (int j = 0; j < N; j++)
+        mo->sigma_min[j] = mo->residual[j] = NAN;
+    return 0;
+}
+
+int lk_solver_simulate(struct lk_solver *S, const struct lk_sim_options *opt,
+                       struct lk_motion *mo, struct lk_error *err)
+{
+    const struct lk_assembly *a = S->a;
+    int N = opt && opt->samples > 0 ? opt->samples : a->samples;
+    unsigned flags = opt ? opt->flags : 0;
+    int ev_cap = 0, fallbacks = 0;
+    lk_error_clear(err);
+    if (N < 1 || N > LK_MAX_SAMPLES)
+        return lk_error_set(err, LK_EINVAL, -1, NULL, "samples must be from 1 to %d",
+                            LK_MAX_SAMPLES);
+    if (alloc_motion(mo, N, S->n, a->n_markers))
+        return lk_error_set(err, LK_ENOMEM, -1, NULL, "out of memory");
+    load_parameters(S);
+    mo->characteristic_length = S->L;
+    for (int i = 0; i < S->n; i++) {
+        S->s[3 * i] = a->comps[i].state[0];
+        S->s[3 * i + 1] = a->comps[i].state[1] / S->L;
+        S->s[3 * i + 2] = a->comps[i].state[2] / S->L;
+    }
+    for (int i = 0; i < S->m; i++)
+        S->v[i] = 1.0;
+    double res = 0;
+    int rc = newton(S, 0.0, 1, &mo->newton_iterations, &res);
+    if (rc) {
+        lk_motion_release(mo);
+        if (rc == LK_ESINGULAR)
+            return lk_error_set(err, LK_ESINGULAR, 0, NULL,
+                                "the constraint Jacobian is singular at t = 0: some part "
+                                "is under- or over-constrained");
+        return lk_error_set(err, LK_ENOCONVERGE, 0, NULL,
+                            "the assembly cannot be put together at t = 0 (residual "
+                            "%.3g after Newton)",
+                            res);
+    }
+    double *s0 = malloc((size_t)S->m * sizeof *s0);
+    if (!s0) {
+        lk_motion_release(mo);
+        return lk_error_set(err, LK_ENOMEM, -1, NULL, "out of memory");
+    }
+    memcpy(s0, S->s, (size_t)S->m * sizeof *s0);
+    int sign = lk__lin_det_sign(S->lin);
+    int broken = 0;
+    for (int j = 0; j <= N; j++) {
+        if (j > 0) {
+            int jumped = 0;
+            double sig_before = j - 1 < N ? mo->sigma_min[j - 1] : NAN;
+            rc = advance(S, (double)(j - 1) / N, (double)j / N, &sign, &jumped, mo, &res);
+            if (rc == LK_ELOCK) {
+                add_event(mo, &ev_cap, j < N ? j : N - 1, (double)(j - 1) / N, LK_EVENT_LOCK,
+                          "no pose near the previous one between t = %.4f and %.4f: the "
+                          "mechanism locks (residual %.2g)",
+                          (double)(j - 1) / N, (double)j / N, res);
+                broken = 1;
+                break;
+            }
+            if (jumped) {
+                add_event(mo, &ev_cap, j < N ? j : 0, (double)j / N, LK_EVENT_BRANCH_JUMP,
+                          "the pose jumps or passes a singular pose between t = %.4f and "
+                          "%.4f (sigma_min %.3g before)",
+                          (double)(j - 1) / N, (double)j / N, sig_before);
+                broken = 1;
+                if (flags & LK_SIM_STOP_EARLY)
+                    break;
+            }
+        }
+        if (j == N)
+            break;
+        record(S, mo, j);
+        mo->residual[j] = res;
+        mo->sigma_min[j] =
+            (flags & LK_SIM_NO_SIGMA) ? NAN
+                                      : sigma_min(S, (flags & LK_SIM_EXACT_SIGMA) != 0,
+                                                  &fallbacks);
+        mo->solved = j + 1;
+    }
+    if (mo->solved == N && !(broken && (flags & LK_SIM_STOP_EARLY))) {
+        /* S->s is the pose at t = 1: compare with t = 0, angles modulo 2 pi. */
+        double cl = 0;
+        for (int i = 0; i < S->n; i++) {
+            cl = fmax(cl, fabs(lk__wrap(S->s[3 * i] - s0[3 * i])));
+            cl = fmax(cl, fabs(S->s[3 * i + 1] - s0[3 * i + 1]));
+            cl = fmax(cl, fabs(S->s[3 * i + 2] - s0[3 * i + 2]));
+        }
+        mo->closure = cl;
+        if (cl > CLOSURE_TOL) {
+            add_event(mo, &ev_cap, N - 1, 1.0, LK_EVENT_NO_CLOSURE,
+                      "after one full turn the pose differs from the start by %.3g (in "
+                      "units of L and radians)",
+                      cl);
+            broken = 1;
+        }
+    } else {
+        mo->closure = INFINITY;
+    }
+    free(s0);
+    mo->valid = !broken && mo->solved == N;
+    return 0;
+}
+
+int lk_simulate(const struct lk_assembly *a, const struct lk_sim_options *opt,
+                struct lk_motion *out, struct lk_error *err)
+{
+    memset(out, 0, sizeof *out);
+    struct lk_solver *S = lk_solver_new(a, err);
+    if (!S)
+        return err ? err->code : LK_EINVAL;
+    int rc = lk_solver_simulate(S, opt, out, err);
+    lk_solver_free(S);
+    return rc;
+}
+
+/* ---------------------------------------------------------------- public helpers */
+
+/* Solver state from world states, without simulating. */
+static struct lk_solver *solver_at(const struct lk_assembly *a, const double *states)
+{
+    struct lk_solver *S = lk_solver_new(a, NULL);
+    if (!S)
+        return NULL;
+    load_parameters(S);
+    for (int i = 0; i < S->n; i++) {
+        S->s[3 * i] = states[3 * i];
+        S->s[3 * i + 1] = states[3 * i + 1] / S->L;
+        S->s[3 * i + 2] = states[3 * i + 2] / S->L;
+    }
+    return S;
+}
+
+int lk_normalised_jacobian(const struct lk_assembly *a, const double *states, double *jac)
+{
+    struct lk_solver *S = solver_at(a, states);
+    if (!S)
+        return LK_EINVAL;
+    jacobian(S, S->s);
+    lk__lin_dense(S->lin, jac);
+    lk_solver_free(S);
+    return 0;
+}
+
+int lk_constraint_residual(const struct lk_assembly *a, const double *states, double t,
+                           double *res)
+{
+    struct lk_solver *S = solver_at(a, states);
+    if (!S)
+        return LK_EINVAL;
+    residual(S, S->s, t, res);
+    lk_solver_free(S);
+    return 0;
+}
+
+int lk_marker_errors(const struct lk_assembly *a, const struct lk_motion *m,
+                     const struct lk_target *target, double *rms, double *max)
+{
+    if (target->samples != m->samples || m->solved != m->samples ||
+        !(target->characteristic_length > 0))
+        return LK_EINVAL;
+    double sum = 0, worst = 0, inv = 1.0 / target->characteristic_length;
+    long count = 0;
+    for (int k = 0; k < a->n_markers; k++) {
+        const struct lk_track *tr = lk_target_marker(target, a->markers[k].id);
+        if (!tr)
+            continue;
+        for (int j = 0; j < m->samples; j++) {
+            const double *p = m->markers + ((size_t)j * m->n_markers + k) * 2;
+            double d = hypot(p[0] - tr->data[2 * j], p[1] - tr->data[2 * j + 1]) * inv;
+            sum += d * d;
+            worst = fmax(worst, d);
+            count++;
+        }
+    }
+    if (count == 0)
+        return LK_EINVAL;
+    *rms = sqrt(sum / count);
+    *max = worst;
+    return 0;
+}
+
+int lk_target_from_motion(struct lk_target *dst, const struct lk_assembly *a,
+                          const struct lk_motion *m)
+{
+    int fail = 0, N = m->samples;
+    memset(dst, 0, sizeof *dst);
+    if (m->solved != N)
+        return LK_EINVAL;
+    dst->samples = N;
+    dst->characteristic_length = m->characteristic_length;
+    dst->states = calloc((size_t)a->n_comps + 1, sizeof *dst->states);
+    dst->markers = calloc((size_t)a->n_markers + 1, sizeof *dst->markers);
+    if (!dst->states || !dst->markers) {
+        lk_target_release(dst);
+        return LK_ENOMEM;
+    }
+    dst->n_states = a->n_comps;
+    dst->n_markers = a->n_markers;
+    for (int i = 0; i < a->n_comps; i++) {
+        dst->states[i].id = lk__strdup(a->comps[i].id, &fail);
+        double *d = malloc((size_t)N * 3 * sizeof *d);
+        if (!d)
+            fail = 1;
+        else
+            for (int j = 0; j < N; j++)
+                memcpy(d + 3 * j, m->states + ((size_t)j * a->n_comps + i) * 3,
+                       3 * sizeof *d);
+        dst->states[i].data = d;
+    }
+    for (int k = 0; k < a->n_markers; k++) {
+        dst->markers[k].id = lk__strdup(a->markers[k].id, &fail);
+        double *d = malloc((size_t)N * 2 * sizeof *d);
+        if (!d)
+            fail = 1;
+        else
+            for (int j = 0; j < N; j++)
+                memcpy(d + 2 * j, m->markers + ((size_t)j * a->n_markers + k) * 2,
+                       2 * sizeof *d);
+        dst->markers[k].data = d;
+    }
+    if (fail) {
+        lk_target_release(dst);
+        return LK_ENOMEM;
+    }
+    return 0;
+}

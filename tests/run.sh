@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# Runs every test suite of the project and closes with the total "N passed, N failed".
+# Each suite prints its own "<suite>: N passed, N failed" line; a suite that crashes or
+# prints no such line counts as one failure.
+# BUILD (default build) names the build directory.
+set -u -o pipefail
+BUILD=${BUILD:-build}
+export BUILD
+total_pass=0
+total_fail=0
+out=$(mktemp)
+trap 'rm -f "$out"' EXIT
+
+suite() {
+    name=$1; shift
+    echo "== $name"
+    "$@" 2>&1 | tee "$out"
+    rc=$?
+    line=$(grep -E '^[a-z-]+: [0-9]+ passed, [0-9]+ failed' "$out" | tail -n 1)
+    if [ -z "$line" ]; then
+        echo "$name: no summary line (exit $rc)"
+        total_fail=$((total_fail + 1))
+        return
+    fi
+    p=$(echo "$line" | sed -E 's/.*: ([0-9]+) passed.*/\1/')
+    f=$(echo "$line" | sed -E 's/.* ([0-9]+) failed.*/\1/')
+    total_pass=$((total_pass + p))
+    [ "$rc" -ne 0 ] && [ "$f" -eq 0 ] && f=1 && echo "$name: exited $rc"
+    total_fail=$((total_fail + f))
+}
+
+suite unit "$BUILD/test_unit"
+for s in tests/cli/run.sh tests/http/run.sh web/test/run.sh; do
+    [ -x "$s" ] && suite "$s" "$s"
+done
+echo "total: $total_pass passed, $total_fail failed"
+[ "$total_fail" -eq 0 ]
