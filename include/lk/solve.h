@@ -110,7 +110,8 @@ double lk_sigma_min_svd(const double *jac, int m);
 
 /*
  * Marker errors of `m` against `target` (world units; `L0` divides them): the RMS and
- * the largest marker distance over all markers with a target track and all samples.
+ * the largest marker distance over all markers with a target track (or, lacking one, a
+ * target state of their component) and all samples.
  * The target's sample count must equal the motion's. Returns 0, or LK_EINVAL when
  * no marker has a track or the counts differ.
  */

@@ -730,12 +730,23 @@ int lk_marker_errors(const struct lk_assembly *a, const struct lk_motion *m,
     double sum = 0, worst = 0, inv = 1.0 / target->characteristic_length;
     long count = 0;
     for (int k = 0; k < a->n_markers; k++) {
-        const struct lk_track *tr = lk_target_marker(target, a->markers[k].id);
-        if (!tr)
+        const struct lk_marker *mk = &a->markers[k];
+        const struct lk_track *tr = lk_target_marker(target, mk->id);
+        /* Without a marker track, the target state of its component places it. */
+        const struct lk_track *ts =
+            tr ? NULL : lk_target_state(target, a->comps[mk->component].id);
+        if (!tr && !ts)
             continue;
         for (int j = 0; j < m->samples; j++) {
             const double *p = m->markers + ((size_t)j * m->n_markers + k) * 2;
-            double d = hypot(p[0] - tr->data[2 * j], p[1] - tr->data[2 * j + 1]) * inv;
+            double want[2];
+            if (tr) {
+                want[0] = tr->data[2 * j];
+                want[1] = tr->data[2 * j + 1];
+            } else {
+                lk_world_point(ts->data + 3 * j, mk->q, want);
+            }
+            double d = hypot(p[0] - want[0], p[1] - want[1]) * inv;
             sum += d * d;
             worst = fmax(worst, d);
             count++;

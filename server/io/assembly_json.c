@@ -69,11 +69,22 @@ json_t *lk_io_parse(const char *text, size_t len, struct lk_error *err)
                      LK_IO_MAX_DEPTH);
         return NULL;
     }
+    size_t blank = 0;
+    while (blank < len && (text[blank] == ' ' || text[blank] == '\n' ||
+                           text[blank] == '\r' || text[blank] == '\t'))
+        blank++;
+    if (blank == len) {
+        lk_error_set(err, LK_EFORMAT, -1, "$", "the document is empty");
+        return NULL;
+    }
     json_error_t je;
     json_t *doc = json_loadb(text, len, JSON_REJECT_DUPLICATES, &je);
     if (!doc) {
+        const char *why = je.text;
+        if (strstr(why, "JSON_ALLOW_NUL"))
+            why = "\\u0000 (NUL) is not allowed in strings";
         lk_error_set(err, LK_EFORMAT, -1, "$", "line %d, column %d: %s", je.line, je.column,
-                     je.text);
+                     why);
         return NULL;
     }
     return doc;
@@ -707,7 +718,10 @@ int lk_io_assembly_from_json(const json_t *doc, struct lk_assembly *a, struct lk
     if (rc)
         goto out;
     if (!json_is_string(v) || strcmp(json_string_value(v), "linkage-assembly") != 0) {
-        rc = fail(&r, LK_EFORMAT, "expected \"linkage-assembly\"");
+        rc = fail(&r, LK_EFORMAT, "expected \"linkage-assembly\", got %s%s%s",
+                  json_is_string(v) ? "\"" : "",
+                  json_is_string(v) ? json_string_value(v) : type_name(v),
+                  json_is_string(v) ? "\"" : "");
         goto out;
     }
     v = member(&r, doc, "$", "version", 1, &rc);
@@ -737,8 +751,12 @@ int lk_io_assembly_from_json(const json_t *doc, struct lk_assembly *a, struct lk
         goto out;
     if (!json_is_integer(v) || json_integer_value(v) < 8 ||
         json_integer_value(v) > LK_MAX_SAMPLES) {
-        rc = fail(&r, LK_EFORMAT, "expected an integer from 8 to %d, got %s",
-                  LK_MAX_SAMPLES, json_is_integer(v) ? "a number outside it" : type_name(v));
+        if (json_is_integer(v))
+            rc = fail(&r, LK_EFORMAT, "expected an integer from 8 to %d, got %lld",
+                      LK_MAX_SAMPLES, (long long)json_integer_value(v));
+        else
+            rc = fail(&r, LK_EFORMAT, "expected an integer from 8 to %d, got %s",
+                      LK_MAX_SAMPLES, type_name(v));
         goto out;
     }
     a->samples = (int)json_integer_value(v);
@@ -916,9 +934,12 @@ json_t *lk_io_assembly_to_json(const struct lk_assembly *a)
         json_t *o = json_object();
         json_object_set_new(o, "samples", json_integer(t->samples));
         json_object_set_new(o, "characteristic_length", jnum(t->characteristic_length));
-        json_object_set_new(o, "states", tracks_json(t->states, t->n_states, t->samples, 3));
-        json_object_set_new(o, "markers",
-                            tracks_json(t->markers, t->n_markers, t->samples, 2));
+        if (t->n_states > 0)
+            json_object_set_new(o, "states",
+                                tracks_json(t->states, t->n_states, t->samples, 3));
+        if (t->n_markers > 0)
+            json_object_set_new(o, "markers",
+                                tracks_json(t->markers, t->n_markers, t->samples, 2));
         merge_extra(o, t->extra);
         json_object_set_new(doc, "target", o);
     }

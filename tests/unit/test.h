@@ -69,7 +69,7 @@ const char *test_path(const char *dir, const char *rel);
     do {                                                                                \
         const char *a_ = (a), *b_ = (b);                                                \
         if (!a_ || !b_ || strcmp(a_, b_) != 0)                                          \
-            TEST_FAIL("%s == %s: \"%s\" != \"%s\"", #a, #b, a_ ? a_ : "(null)",         \
+            TEST_FAIL("%s == %s: \"%.300s\" != \"%.300s\"", #a, #b, a_ ? a_ : "(null)", \
                       b_ ? b_ : "(null)");                                              \
     } while (0)
 
@@ -77,7 +77,7 @@ const char *test_path(const char *dir, const char *rel);
     do {                                                                                \
         const char *h_ = (hay), *n_ = (needle);                                         \
         if (!h_ || !strstr(h_, n_))                                                     \
-            TEST_FAIL("%s contains \"%s\": got \"%s\"", #hay, n_, h_ ? h_ : "(null)");  \
+            TEST_FAIL("%s contains \"%s\": got \"%.300s\"", #hay, n_, h_ ? h_ : "(null)"); \
     } while (0)
 
 #endif
