@@ -22,6 +22,12 @@ int lk__fixed_count(const struct lk_assembly *a);
 
 #endif
 
+/* The candidate objective of search.c at normalised q = (qa, qb), with gradient g[4]
+ * and row-major Hessian H[16] (both optional), for tests. */
+struct lk_search;
+double lk__search_objective(const struct lk_search *s, int a, int b, const double q[4],
+                            double mu, double *g, double *H);
+
 /* ---------------------------------------------------------------- linear algebra */
 
 /*

@@ -1,0 +1,614 @@
+/*
+ * Topology design on the command line: `linkage candidates` (search a motor's
+ * replacements), `linkage apply` (commit one), `linkage auxiliary` (add a dyad),
+ * `linkage crank` (add a geared crank) and `linkage design --auto` (the whole loop).
+ */
+#include <inttypes.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "cli/cli.h"
+#include "lk/candidates.h"
+#include "lk/design.h"
+#include "lk/io.h"
+
+static double now_ms(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return ts.tv_sec * 1e3 + ts.tv_nsec / 1e6;
+}
+
+/* Comma-separated ids of the joint motors, for messages. */
+static void joint_motor_list(const struct lk_assembly *a, char *buf, size_t n)
+{
+    size_t k = 0;
+    buf[0] = '\0';
+    for (int i = 0; i < a->n_motors && k + 1 < n; i++)
+        if (a->motors[i].kind == LK_MOTOR_ANGLES)
+            k += (size_t)snprintf(buf + k, n - k, "%s%s", k ? ", " : "", a->motors[i].id);
+}
+
+static int find_component(const char *cmd, const struct lk_assembly *a, const char *id,
+                          const char *opt)
+{
+    int c = lk_assembly_find_component(a, id);
+    if (c < 0)
+        cli_fail(cmd, "%s: unknown component '%s'", opt, id);
+    return c;
+}
+
+/* Write an assembly document to `out`. */
+static int write_assembly(const char *cmd, const char *out, const struct lk_assembly *a)
+{
+    char *text = lk_io_write_assembly(a);
+    if (!text)
+        return cli_fail(cmd, "out of memory");
+    int rc = cli_write_text(cmd, out, text);
+    free(text);
+    return rc;
+}
+
+/* One JSON line on stdout saying what is left to do. */
+static void print_status(const struct lk_assembly *a, const struct lk_motion *m)
+{
+    json_t *left = json_array();
+    for (int i = 0; i < a->n_motors; i++)
+        if (a->motors[i].kind == LK_MOTOR_ANGLES)
+            json_array_append_new(left, json_string(a->motors[i].id));
+    double smin = INFINITY;
+    for (int j = 0; m && j < m->solved; j++)
+        smin = fmin(smin, m->sigma_min[j]);
+    json_t *o = json_pack("{s:o,s:b,s:b,s:i}", "motors_remaining", left, "done",
+                          json_array_size(left) == 0, "valid", m && m->valid, "components",
+                          a->n_comps);
+    if (m && isfinite(smin))
+        json_object_set_new(o, "sigma_min_min", json_real(smin));
+    char *text = json_dumps(o, JSON_COMPACT | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(10));
+    if (text)
+        printf("%s\n", text);
+    free(text);
+    json_decref(o);
+}
+
+/* ---------------------------------------------------------------- candidates */
+
+static int run_candidates(int argc, char **argv)
+{
+    const char *cmd = "candidates", *file = NULL, *motor = NULL, *ida = NULL, *idb = NULL;
+    const char *out = "-", *v;
+    long count = 6, seed = 1, threads = 1, starts = 0;
+    double area = -1;
+    for (int i = 1; i < argc; i++) {
+        int missing = 0;
+        if ((v = cli_opt_value(argc, argv, &i, "--area-weight", &missing))) {
+            if (cli_parse_double(v, &area) || area < 0)
+                return cli_fail(cmd, "--area-weight takes a non-negative number, got '%s'", v);
+        } else if ((v = cli_opt_value(argc, argv, &i, "--motor", &missing)))
+            motor = v;
+        else if ((v = cli_opt_value(argc, argv, &i, "--a", &missing)))
+            ida = v;
+        else if ((v = cli_opt_value(argc, argv, &i, "--b", &missing)))
+            idb = v;
+        else if ((v = cli_opt_value(argc, argv, &i, "--count", &missing))) {
+            if (cli_parse_int(v, 1, 1000, &count))
+                return cli_fail(cmd, "--count takes an integer from 1 to 1000, got '%s'", v);
+        } else if ((v = cli_opt_value(argc, argv, &i, "--seed", &missing))) {
+            if (cli_parse_int(v, 0, 0x7fffffffL, &seed))
+                return cli_fail(cmd, "--seed takes a non-negative integer, got '%s'", v);
+        } else if ((v = cli_opt_value(argc, argv, &i, "--threads", &missing))) {
+            if (cli_parse_int(v, 1, 64, &threads))
+                return cli_fail(cmd, "--threads takes an integer from 1 to 64, got '%s'", v);
+        } else if ((v = cli_opt_value(argc, argv, &i, "--starts", &missing))) {
+            if (cli_parse_int(v, 1, 10000, &starts))
+                return cli_fail(cmd, "--starts takes an integer from 1 to 10000, got '%s'", v);
+        } else if ((v = cli_opt_value(argc, argv, &i, "-o", &missing)))
+            out = v;
+        else if (missing)
+            return cli_fail(cmd, "%s needs a value", argv[i]);
+        else if (argv[i][0] == '-' && argv[i][1])
+            return cli_fail(cmd, "unknown option '%s' (see linkage candidates --help)",
+                            argv[i]);
+        else if (!file)
+            file = argv[i];
+        else
+            return cli_fail(cmd, "one FILE only, got '%s' too", argv[i]);
+    }
+    if (!file)
+        return cli_fail(cmd, "missing FILE (see linkage candidates --help)");
+    if (!motor)
+        return cli_fail(cmd, "missing --motor ID: which motor to replace");
+    if (!ida != !idb)
+        return cli_fail(cmd, "give both --a and --b, or neither (to search every pair)");
+    struct lk_assembly a;
+    int rc = cli_read_assembly(cmd, file, &a);
+    if (rc)
+        return rc;
+    char list[512];
+    joint_motor_list(&a, list, sizeof list);
+    int m = lk_assembly_find_motor(&a, motor), ca = -1, cb = -1;
+    if (lk_assembly_joint_motors(&a) == 0) {
+        rc = cli_fail(cmd, "%s: the design is finished: no joint motors are left, only the "
+                      "phase driver%s",
+                      file, a.n_motors > 1 ? " and cranks geared to it" : "");
+    } else if (m < 0) {
+        rc = cli_fail(cmd, "--motor: unknown motor '%s' (joint motors: %s)", motor, list);
+    } else if (m == a.driver) {
+        rc = cli_fail(cmd, "--motor: '%s' is the phase driver, which the finished mechanism "
+                      "keeps (joint motors: %s)",
+                      motor, list);
+    } else if (ida && ((ca = find_component(cmd, &a, ida, "--a")) < 0 ||
+                       (cb = find_component(cmd, &a, idb, "--b")) < 0)) {
+        rc = CLI_BADINPUT;
+    } else if (ida && ca == cb) {
+        rc = cli_fail(cmd, "--a and --b name the same component '%s'", ida);
+    }
+    if (rc) {
+        lk_assembly_release(&a);
+        return rc;
+    }
+    struct lk_search_options opt;
+    lk_search_defaults(&opt);
+    opt.seed = (uint64_t)seed;
+    if (starts)
+        opt.starts = (int)starts;
+    if (area >= 0)
+        opt.area_weight = area;
+    struct lk_candidates cs;
+    struct lk_error err;
+    double t0 = now_ms();
+    if (lk_candidates_search(&a, m, ca, cb, &opt, (int)threads, (int)count, &cs, &err)) {
+        rc = cli_fail_err(cmd, file, &err);
+        lk_assembly_release(&a);
+        return rc;
+    }
+    double elapsed = now_ms() - t0;
+    char fp[32];
+    snprintf(fp, sizeof fp, "%016" PRIx64, lk_assembly_fingerprint(&a));
+    json_t *doc = json_pack("{s:s,s:i,s:s,s:s,s:i,s:i,s:i,s:o,s:f}", "format",
+                            "linkage-candidates", "version", 1, "source_fingerprint", fp,
+                            "motor", motor, "pairs", cs.pairs, "minima", cs.minima, "valid",
+                            cs.valid, "candidates", lk_candidates_to_json(&a, &cs, 1, 1),
+                            "elapsed_ms", elapsed);
+    char *text = doc ? json_dumps(doc, JSON_COMPACT | JSON_PRESERVE_ORDER |
+                                           JSON_REAL_PRECISION(17))
+                     : NULL;
+    if (!text) {
+        rc = cli_fail(cmd, "out of memory");
+    } else {
+        rc = cli_write_text(cmd, out, text);
+        if (!rc && strcmp(out, "-") == 0)
+            putchar('\n');
+        fprintf(stderr, "%d pairs, %d distinct minima, %d valid; %d kept (%.1f ms)\n",
+                cs.pairs, cs.minima, cs.valid, cs.n, elapsed);
+        if (!rc && cs.valid == 0)
+            rc = CLI_INVALID;
+    }
+    free(text);
+    json_decref(doc);
+    lk_candidates_release(&cs);
+    lk_assembly_release(&a);
+    return rc;
+}
+
+CLI_COMMAND(candidates, "candidates", "propose links that can replace a motor",
+            "usage: linkage candidates FILE --motor ID [--a ID --b ID] [--count K]\n"
+            "                          [--seed S] [--threads T] [--starts N] [-o OUT]\n\n"
+            "Remove joint motor ID from the assembly FILE and propose where to add a link\n"
+            "instead (PAPER.md 4.1): pins q_a, q_b whose distance varies least over the\n"
+            "current motion, kept off a degenerate triangle with the motor, each validated\n"
+            "by simulating the modified assembly through the whole cycle and ranked by the\n"
+            "motion error against the target. Writes a linkage-candidates JSON document\n"
+            "with, per candidate: a, b, qa, qb, length, variance, marker_rms, marker_max,\n"
+            "state_rms, sigma_min_min, its motion and the complete resulting assembly.\n\n"
+            "  --motor ID    the joint motor to replace\n"
+            "  --a ID --b ID connect these two components (default: try every pair that\n"
+            "                can take over the motor)\n"
+            "  --count K     keep the best K candidates (default 6)\n"
+            "  --seed S      seed of the starting points (default 1)\n"
+            "  --threads T   worker threads; the result does not depend on it (default 1)\n"
+            "  --starts N    Newton starts per pair (default 24)\n"
+            "  --area-weight W  weight of the area term against the normalised variance\n"
+            "                (default 0.001)\n"
+            "  -o OUT        write to OUT instead of standard output\n\n"
+            "Exit: 0 with valid candidates, 1 none valid, 2 bad input (unknown motor, the\n"
+            "driver, a == b, a pair that cannot replace the motor, a finished design).\n",
+            run_candidates)
+
+/* ---------------------------------------------------------------- apply */
+
+static int get_pair(const json_t *o, const char *key, double out[2])
+{
+    const json_t *v = json_object_get(o, key);
+    if (!json_is_array(v) || json_array_size(v) != 2 ||
+        !json_is_number(json_array_get(v, 0)) || !json_is_number(json_array_get(v, 1)))
+        return -1;
+    out[0] = json_number_value(json_array_get(v, 0));
+    out[1] = json_number_value(json_array_get(v, 1));
+    return 0;
+}
+
+static int run_apply(int argc, char **argv)
+{
+    const char *cmd = "apply", *file = NULL, *cands = NULL, *out = NULL, *v;
+    long pick = -1;
+    for (int i = 1; i < argc; i++) {
+        int missing = 0;
+        if ((v = cli_opt_value(argc, argv, &i, "--pick", &missing))) {
+            if (cli_parse_int(v, 0, 1000000, &pick))
+                return cli_fail(cmd, "--pick takes a candidate index (0, 1, ...), got '%s'", v);
+        } else if ((v = cli_opt_value(argc, argv, &i, "-o", &missing)))
+            out = v;
+        else if (missing)
+            return cli_fail(cmd, "%s needs a value", argv[i]);
+        else if (argv[i][0] == '-' && argv[i][1])
+            return cli_fail(cmd, "unknown option '%s' (see linkage apply --help)", argv[i]);
+        else if (!file)
+            file = argv[i];
+        else if (!cands)
+            cands = argv[i];
+        else
+            return cli_fail(cmd, "unexpected argument '%s'", argv[i]);
+    }
+    if (!file || !cands)
+        return cli_fail(cmd, "needs FILE and CANDIDATES (see linkage apply --help)");
+    if (pick < 0)
+        return cli_fail(cmd, "missing --pick I: which candidate to commit");
+    if (!out)
+        return cli_fail(cmd, "missing -o OUT");
+    struct lk_assembly a;
+    int rc = cli_read_assembly(cmd, file, &a);
+    if (rc)
+        return rc;
+    struct lk_error err;
+    size_t len;
+    lk_error_clear(&err);
+    char *text = lk_io_slurp(cands, 256u << 20, &len, &err);
+    json_t *doc = text ? json_loadb(text, len, 0, NULL) : NULL;
+    free(text);
+    const json_t *list = json_object_get(doc, "candidates");
+    const json_t *c = json_array_get(list, (size_t)pick);
+    char fp[32];
+    snprintf(fp, sizeof fp, "%016" PRIx64, lk_assembly_fingerprint(&a));
+    const char *sfp = json_string_value(json_object_get(doc, "source_fingerprint"));
+    double qa[2], qb[2];
+    int m = -1, ca = -1, cb = -1;
+    if (!doc) {
+        rc = err.code ? cli_fail_err(cmd, cands, &err)
+                      : cli_fail(cmd, "%s: not a JSON document", cands);
+    } else if (!json_is_array(list)) {
+        rc = cli_fail(cmd, "%s: not a candidates document (no \"candidates\" array)", cands);
+    } else if (!sfp || strcmp(sfp, fp) != 0) {
+        rc = cli_fail(cmd, "%s: these candidates were computed for another assembly, not %s",
+                      cands, file);
+    } else if (!c) {
+        rc = cli_fail(cmd, "--pick %ld: the list has %zu candidates (0 to %zu)", pick,
+                      json_array_size(list), json_array_size(list) - 1);
+    } else if (!json_is_true(json_object_get(c, "valid"))) {
+        rc = cli_fail(cmd, "--pick %ld: that candidate is not valid (%s)", pick,
+                      json_string_value(json_object_get(c, "reason")));
+    } else if ((m = lk_assembly_find_motor(&a, json_string_value(json_object_get(c, "motor")))) <
+                   0 ||
+               (ca = lk_assembly_find_component(&a, json_string_value(json_object_get(c, "a")))) <
+                   0 ||
+               (cb = lk_assembly_find_component(&a, json_string_value(json_object_get(c, "b")))) <
+                   0 ||
+               get_pair(c, "qa", qa) || get_pair(c, "qb", qb) ||
+               !json_is_number(json_object_get(c, "length"))) {
+        rc = cli_fail(cmd, "%s: candidate %ld is malformed", cands, pick);
+    }
+    if (rc) {
+        json_decref(doc);
+        lk_assembly_release(&a);
+        return rc;
+    }
+    /* Rebuild from FILE rather than trusting the stored assembly. */
+    struct lk_target own = {0};
+    struct lk_motion m0;
+    const struct lk_target *tg = a.has_target ? &a.target : NULL;
+    if (!tg) {
+        if (lk_simulate(&a, NULL, &m0, &err) == 0 && m0.solved == m0.samples &&
+            lk_target_from_motion(&own, &a, &m0) == 0)
+            tg = &own;
+        lk_motion_release(&m0);
+    }
+    struct lk_assembly b;
+    double length = json_number_value(json_object_get(c, "length"));
+    rc = lk_replace_motor(&a, m, ca, qa, cb, qb, length, tg, &b);
+    lk_target_release(&own);
+    json_decref(doc);
+    if (rc) {
+        lk_assembly_release(&a);
+        return cli_fail(cmd, "cannot build the new assembly: %s", lk_strerror(rc));
+    }
+    struct lk_motion mb;
+    if (lk_simulate(&b, NULL, &mb, &err) != 0 || !mb.valid) {
+        rc = cli_fail(cmd, "the committed assembly does not move validly: %s",
+                      err.code ? err.text : "see linkage check");
+    } else {
+        rc = write_assembly(cmd, out, &b);
+        if (!rc)
+            print_status(&b, &mb);
+    }
+    lk_motion_release(&mb);
+    lk_assembly_release(&b);
+    lk_assembly_release(&a);
+    return rc;
+}
+
+CLI_COMMAND(apply, "apply", "commit one candidate: remove the motor, add its link",
+            "usage: linkage apply FILE CANDIDATES --pick I -o OUT\n\n"
+            "Commit candidate I (0-based) of the CANDIDATES document that\n"
+            "`linkage candidates` wrote for FILE: remove its motor, add its link, carry the\n"
+            "target over, check that the result moves validly, and write it to OUT. Prints\n"
+            "one JSON line: motors_remaining, done, valid, components, sigma_min_min.\n\n"
+            "Exit: 0 committed, 2 bad input (candidates for another file, I out of range,\n"
+            "an invalid candidate).\n",
+            run_apply)
+
+/* ---------------------------------------------------------------- auxiliary, crank */
+
+static int finish_edit(const char *cmd, const char *out, struct lk_assembly *a,
+                       const char *what)
+{
+    struct lk_motion m;
+    struct lk_error err;
+    int rc;
+    if (lk_simulate(a, NULL, &m, &err) != 0) {
+        rc = cli_fail(cmd, "the assembly with the new %s cannot be put together: %s", what,
+                      err.text);
+    } else if (!m.valid) {
+        const struct lk_event *e = m.n_events ? &m.events[0] : NULL;
+        rc = cli_fail(cmd, "the new %s cannot follow the motion: %s at sample %d (%s)", what,
+                      e ? lk_event_name(e->kind) : "invalid", e ? e->sample : 0,
+                      e ? e->detail : "");
+    } else {
+        rc = write_assembly(cmd, out, a);
+        if (!rc)
+            print_status(a, &m);
+    }
+    lk_motion_release(&m);
+    return rc;
+}
+
+static int run_auxiliary(int argc, char **argv)
+{
+    const char *cmd = "auxiliary", *file = NULL, *ida = NULL, *idb = NULL, *out = NULL, *v;
+    double qa[2], qb[2], joint[2];
+    int have_qa = 0, have_qb = 0, have_joint = 0, optimize = 1;
+    for (int i = 1; i < argc; i++) {
+        int missing = 0;
+        if ((v = cli_opt_value(argc, argv, &i, "--a", &missing)))
+            ida = v;
+        else if ((v = cli_opt_value(argc, argv, &i, "--b", &missing)))
+            idb = v;
+        else if ((v = cli_opt_value(argc, argv, &i, "--qa", &missing))) {
+            if (cli_parse_pair(v, qa))
+                return cli_fail(cmd, "--qa takes U,V (two numbers), got '%s'", v);
+            have_qa = 1;
+        } else if ((v = cli_opt_value(argc, argv, &i, "--qb", &missing))) {
+            if (cli_parse_pair(v, qb))
+                return cli_fail(cmd, "--qb takes U,V (two numbers), got '%s'", v);
+            have_qb = 1;
+        } else if ((v = cli_opt_value(argc, argv, &i, "--joint", &missing))) {
+            if (cli_parse_pair(v, joint))
+                return cli_fail(cmd, "--joint takes X,Y (two numbers), got '%s'", v);
+            have_joint = 1;
+        } else if (strcmp(argv[i], "--no-optimize") == 0)
+            optimize = 0;
+        else if ((v = cli_opt_value(argc, argv, &i, "-o", &missing)))
+            out = v;
+        else if (missing)
+            return cli_fail(cmd, "%s needs a value", argv[i]);
+        else if (argv[i][0] == '-' && argv[i][1])
+            return cli_fail(cmd, "unknown option '%s' (see linkage auxiliary --help)", argv[i]);
+        else if (!file)
+            file = argv[i];
+        else
+            return cli_fail(cmd, "one FILE only, got '%s' too", argv[i]);
+    }
+    if (!file || !ida || !idb || !have_qa || !have_qb || !out)
+        return cli_fail(cmd, "needs FILE, --a, --qa, --b, --qb and -o (see linkage auxiliary "
+                        "--help)");
+    struct lk_assembly a;
+    int rc = cli_read_assembly(cmd, file, &a);
+    if (rc)
+        return rc;
+    int ca = find_component(cmd, &a, ida, "--a"), cb = ca < 0 ? -1 : find_component(cmd, &a, idb, "--b");
+    struct lk_error err;
+    if (ca < 0 || cb < 0) {
+        rc = CLI_BADINPUT;
+    } else if (ca == cb) {
+        rc = cli_fail(cmd, "--a and --b name the same component '%s'", ida);
+    } else {
+        if (!have_joint)
+            lk_auxiliary_default_joint(&a, ca, qa, cb, qb, joint);
+        if (lk_add_auxiliary(&a, ca, qa, cb, qb, joint, optimize, &err) != 0)
+            rc = cli_fail(cmd, "%s", err.text);
+        else
+            rc = finish_edit(cmd, out, &a, "auxiliary dyad");
+    }
+    lk_assembly_release(&a);
+    return rc;
+}
+
+CLI_COMMAND(auxiliary, "auxiliary", "add an auxiliary dyad (two links) for looks",
+            "usage: linkage auxiliary FILE --a ID --qa U,V --b ID --qb U,V [--joint X,Y]\n"
+            "                         [--no-optimize] -o OUT\n\n"
+            "Add two connected links (PAPER.md 4.1, auxiliary links), the first pinned to\n"
+            "component --a at its local point --qa, the second to --b at --qb, joined at the\n"
+            "world point --joint at t = 0 (default: the apex of a right isosceles triangle\n"
+            "over the two points, away from the assembly). Their motion is fully\n"
+            "determined; later steps may connect to them. --no-optimize keeps global\n"
+            "optimization from moving their pins.\n\n"
+            "Exit: 0 added, 2 bad input or a dyad that cannot follow the motion.\n",
+            run_auxiliary)
+
+static int run_crank(int argc, char **argv)
+{
+    const char *cmd = "crank", *file = NULL, *on = NULL, *out = NULL, *v;
+    double at[2] = {0, 0}, speed = 1, offset = 0, length = 0;
+    int have_at = 0;
+    for (int i = 1; i < argc; i++) {
+        int missing = 0;
+        if ((v = cli_opt_value(argc, argv, &i, "--on", &missing)))
+            on = v;
+        else if ((v = cli_opt_value(argc, argv, &i, "--at", &missing))) {
+            if (cli_parse_pair(v, at))
+                return cli_fail(cmd, "--at takes U,V (two numbers), got '%s'", v);
+            have_at = 1;
+        } else if ((v = cli_opt_value(argc, argv, &i, "--speed", &missing))) {
+            if (cli_parse_double(v, &speed) || speed == 0)
+                return cli_fail(cmd, "--speed takes a non-zero ratio such as 1, -1 or 2, got "
+                                "'%s'", v);
+        } else if ((v = cli_opt_value(argc, argv, &i, "--offset", &missing))) {
+            if (cli_parse_double(v, &offset))
+                return cli_fail(cmd, "--offset takes a phase in radians, got '%s'", v);
+        } else if ((v = cli_opt_value(argc, argv, &i, "--length", &missing))) {
+            if (cli_parse_double(v, &length) || !(length > 0))
+                return cli_fail(cmd, "--length takes a positive length, got '%s'", v);
+        } else if ((v = cli_opt_value(argc, argv, &i, "-o", &missing)))
+            out = v;
+        else if (missing)
+            return cli_fail(cmd, "%s needs a value", argv[i]);
+        else if (argv[i][0] == '-' && argv[i][1])
+            return cli_fail(cmd, "unknown option '%s' (see linkage crank --help)", argv[i]);
+        else if (!file)
+            file = argv[i];
+        else
+            return cli_fail(cmd, "one FILE only, got '%s' too", argv[i]);
+    }
+    if (!file || !on || !have_at || !out)
+        return cli_fail(cmd, "needs FILE, --on, --at and -o (see linkage crank --help)");
+    struct lk_assembly a;
+    int rc = cli_read_assembly(cmd, file, &a);
+    if (rc)
+        return rc;
+    int c = find_component(cmd, &a, on, "--on");
+    struct lk_error err;
+    if (c < 0) {
+        rc = CLI_BADINPUT;
+    } else {
+        if (length == 0)
+            length = 0.2 * lk_assembly_length(&a);
+        if (lk_add_crank(&a, c, at, speed, offset, length, &err) != 0)
+            rc = cli_fail(cmd, "%s", err.text);
+        else
+            rc = finish_edit(cmd, out, &a, "crank");
+    }
+    lk_assembly_release(&a);
+    return rc;
+}
+
+CLI_COMMAND(crank, "crank", "add a crank geared to the phase driver",
+            "usage: linkage crank FILE --on ID --at U,V [--speed R] [--offset P]\n"
+            "                     [--length L] -o OUT\n\n"
+            "Add a rotating component pinned to component --on (usually the body) at its\n"
+            "local point --at, turned at R times the input crank (1, -1, 2, ...; default 1)\n"
+            "from phase P radians (default 0). Later links can take their motion from it;\n"
+            "the finished mechanism still has one input (PAPER.md 6.1, Lanternino).\n"
+            "--length only sets the drawn length (default 0.2 L).\n",
+            run_crank)
+
+/* ---------------------------------------------------------------- design --auto */
+
+static void progress(void *ctx, int step, double rms, const char *log)
+{
+    (void)ctx;
+    const char *last = log, *p;
+    for (p = log; p && *p; p++)
+        if (*p == '\n' && p[1])
+            last = p + 1;
+    fprintf(stderr, "best after step %d (marker_rms %.4g): %s", step, rms, last ? last : "\n");
+}
+
+static int run_design(int argc, char **argv)
+{
+    const char *cmd = "design", *file = NULL, *out = NULL, *v;
+    long beam = 3, seed = 1, threads = 1, per_motor = 3;
+    int autom = 0;
+    for (int i = 1; i < argc; i++) {
+        int missing = 0;
+        if (strcmp(argv[i], "--auto") == 0)
+            autom = 1;
+        else if ((v = cli_opt_value(argc, argv, &i, "--beam", &missing))) {
+            if (cli_parse_int(v, 1, 64, &beam))
+                return cli_fail(cmd, "--beam takes an integer from 1 to 64, got '%s'", v);
+        } else if ((v = cli_opt_value(argc, argv, &i, "--per-motor", &missing))) {
+            if (cli_parse_int(v, 1, 64, &per_motor))
+                return cli_fail(cmd, "--per-motor takes an integer from 1 to 64, got '%s'", v);
+        } else if ((v = cli_opt_value(argc, argv, &i, "--seed", &missing))) {
+            if (cli_parse_int(v, 0, 0x7fffffffL, &seed))
+                return cli_fail(cmd, "--seed takes a non-negative integer, got '%s'", v);
+        } else if ((v = cli_opt_value(argc, argv, &i, "--threads", &missing))) {
+            if (cli_parse_int(v, 1, 64, &threads))
+                return cli_fail(cmd, "--threads takes an integer from 1 to 64, got '%s'", v);
+        } else if ((v = cli_opt_value(argc, argv, &i, "-o", &missing)))
+            out = v;
+        else if (missing)
+            return cli_fail(cmd, "%s needs a value", argv[i]);
+        else if (argv[i][0] == '-' && argv[i][1])
+            return cli_fail(cmd, "unknown option '%s' (see linkage design --help)", argv[i]);
+        else if (!file)
+            file = argv[i];
+        else
+            return cli_fail(cmd, "one INPUT only, got '%s' too", argv[i]);
+    }
+    if (!autom)
+        return cli_fail(cmd, "only --auto is available on the command line; design "
+                        "interactively with candidates/apply or in the browser");
+    if (!file || !out)
+        return cli_fail(cmd, "needs INPUT and -o MECH (see linkage design --help)");
+    struct lk_assembly a;
+    int rc = cli_read_assembly(cmd, file, &a);
+    if (rc)
+        return rc;
+    if (lk_assembly_joint_motors(&a) == 0) {
+        lk_assembly_release(&a);
+        return cli_fail(cmd, "%s: nothing to design: no joint motors", file);
+    }
+    struct lk_design_options opt;
+    lk_design_defaults(&opt);
+    opt.beam = (int)beam;
+    opt.per_motor = (int)per_motor;
+    opt.threads = (int)threads;
+    opt.search.seed = (uint64_t)seed;
+    opt.progress = progress;
+    struct lk_design_result res;
+    struct lk_error err;
+    double t0 = now_ms();
+    if (lk_design_auto(&a, &opt, &res, &err) != 0) {
+        rc = cli_fail_err(cmd, file, &err);
+        lk_assembly_release(&a);
+        return rc;
+    }
+    fprintf(stderr, "%s", res.log ? res.log : "");
+    rc = write_assembly(cmd, out, &res.assembly);
+    if (!rc) {
+        json_t *o = json_pack("{s:i,s:i,s:f,s:f,s:f}", "steps", res.steps, "components",
+                              res.assembly.n_comps, "marker_rms", res.marker_rms,
+                              "sigma_min_min", res.sigma_min_min, "seconds",
+                              (now_ms() - t0) / 1e3);
+        char *text = json_dumps(o, JSON_COMPACT | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(8));
+        if (text)
+            printf("%s\n", text);
+        free(text);
+        json_decref(o);
+    }
+    lk_design_result_release(&res);
+    lk_assembly_release(&a);
+    return rc;
+}
+
+CLI_COMMAND(design, "design", "design a single-driver mechanism automatically",
+            "usage: linkage design --auto INPUT [--beam W] [--per-motor K] [--seed S]\n"
+            "                      [--threads T] -o MECH\n\n"
+            "Replace every joint motor of the character INPUT by a link without a designer:\n"
+            "a beam search over which motor to replace next and which candidate to take,\n"
+            "keeping the W best designs (default 3) by motion error after each step and\n"
+            "trying the K best candidates per motor (default 3). Prints each step's choice\n"
+            "and error on stderr, writes the best valid mechanism to MECH and a summary\n"
+            "JSON line (steps, components, marker_rms, sigma_min_min, seconds) on stdout.\n",
+            run_design)
