@@ -91,5 +91,66 @@ expect bad-samples 2 "$L" simulate "$SHARED/characters/satyr-leg.json" --samples
 expect missing-value 2 "$L" simulate "$SHARED/characters/satyr-leg.json" -o &&
     grep -q "\-o needs a value" "$tmp/err" && ok missing-value || bad missing-value "$(cat "$tmp/err")"
 
+# ---- topology design
+SATYR="$SHARED/characters/satyr-leg.json"
+expect cand-unknown-motor 2 "$L" candidates "$SATYR" --motor knee &&
+    grep -q "unknown motor 'knee' (joint motors: thigh-joint, shin-joint, foot-joint)" "$tmp/err" &&
+    ok cand-unknown-motor || bad cand-unknown-motor "$(cat "$tmp/err")"
+expect cand-driver 2 "$L" candidates "$SATYR" --motor driver &&
+    grep -q "is the phase driver" "$tmp/err" && ok cand-driver || bad cand-driver "$(cat "$tmp/err")"
+expect cand-same 2 "$L" candidates "$SATYR" --motor foot-joint --a shin --b shin &&
+    grep -q "same component 'shin'" "$tmp/err" && ok cand-same || bad cand-same "$(cat "$tmp/err")"
+expect cand-pinned 2 "$L" candidates "$SATYR" --motor foot-joint --a shin --b foot &&
+    grep -q "already pinned together" "$tmp/err" && ok cand-pinned || bad cand-pinned "$(cat "$tmp/err")"
+expect cand-together 2 "$L" candidates "$SATYR" --motor foot-joint --a thigh --b crank &&
+    grep -q "move together when motor 'foot-joint' turns" "$tmp/err" && ok cand-together ||
+    bad cand-together "$(cat "$tmp/err")"
+expect cand-only-a 2 "$L" candidates "$SATYR" --motor foot-joint --a thigh && ok cand-only-a
+expect cand-unknown-comp 2 "$L" candidates "$SATYR" --motor foot-joint --a thigh --b toe &&
+    grep -q "\-\-b: unknown component 'toe'" "$tmp/err" && ok cand-unknown-comp ||
+    bad cand-unknown-comp "$(cat "$tmp/err")"
+
+# Same seed, same candidates, whatever the threads.
+"$L" candidates "$SATYR" --motor thigh-joint --seed 7 --threads 1 -o "$tmp/c1.json" 2>/dev/null
+"$L" candidates "$SATYR" --motor thigh-joint --seed 7 --threads 2 -o "$tmp/c2.json" 2>/dev/null
+v=$(python3 -c "
+import json
+a, b = (json.load(open('$tmp/c%d.json' % i)) for i in (1, 2))
+for d in (a, b): d.pop('elapsed_ms')
+print(a == b and len(a['candidates']) == 6 and all(c['valid'] for c in a['candidates']))")
+[ "$v" = True ] && ok cand-threads || bad cand-threads "$v"
+
+# Commit candidates until one motor is left, as a designer would.
+cur="$SATYR"
+for step in 1 2; do
+    m=$(python3 -c "import json; print([m['id'] for m in json.load(open('$cur'))['motors'] if 'angles' in m][0])")
+    "$L" candidates "$cur" --motor "$m" -o "$tmp/s$step.json" 2>/dev/null
+    expect "apply-$step" 0 "$L" apply "$cur" "$tmp/s$step.json" --pick 0 -o "$tmp/step$step.json" &&
+        v=$(json_get "$tmp/out" "len(d['motors_remaining']), d['valid'], d['done']") &&
+        [ "$v" = "$((3 - step)) True False" -o "$v" = "($((3 - step)), True, False)" ] &&
+        ok "apply-$step" || bad "apply-$step" "$v $(cat "$tmp/err")"
+    cur="$tmp/step$step.json"
+done
+expect apply-wrong-file 2 "$L" apply "$SATYR" "$tmp/s2.json" --pick 0 -o "$tmp/x.json" &&
+    grep -q "computed for another assembly" "$tmp/err" && ok apply-wrong-file ||
+    bad apply-wrong-file "$(cat "$tmp/err")"
+expect apply-range 2 "$L" apply "$tmp/step1.json" "$tmp/s2.json" --pick 99 -o "$tmp/x.json" &&
+    grep -q "\-\-pick 99: the list has" "$tmp/err" && ok apply-range || bad apply-range "$(cat "$tmp/err")"
+
+expect auxiliary 0 "$L" auxiliary "$tmp/step2.json" --a thigh --qa 50,0 --b shin --qb 40,0 --no-optimize -o "$tmp/aux.json" &&
+    v=$(json_get "$tmp/aux.json" "sorted(c['id'] for c in d['components'] if c.get('role') == 'auxiliary'), [c.get('optimize') for c in d['components'] if c.get('role') == 'auxiliary']") &&
+    [ "$v" = "['aux', 'aux-2'] [False, False]" ] && ok auxiliary || bad auxiliary "$v"
+expect auxiliary-bad-point 2 "$L" auxiliary "$SATYR" --a thigh --qa 50 --b shin --qb 40,0 -o "$tmp/x.json" &&
+    grep -q "\-\-qa takes U,V" "$tmp/err" && ok auxiliary-bad-point || bad auxiliary-bad-point "$(cat "$tmp/err")"
+expect crank 0 "$L" crank "$SATYR" --on body --at 0,40 --speed -1 --offset 0.5 -o "$tmp/crank.json" &&
+    v=$(json_get "$tmp/crank.json" "[(m['id'], m['speed'], m['offset']) for m in d['motors'] if 'speed' in m]") &&
+    [ "$v" = "[('driver', 1.0, 0.0), ('crank-2-axle', -1.0, 0.5)]" ] && ok crank || bad crank "$v"
+expect design-auto 0 "$L" design --auto "$SHARED/characters/arm-wave.json" -o "$tmp/arm-mech.json" &&
+    "$L" check "$tmp/arm-mech.json" >"$tmp/chk" 2>&1 &&
+    v=$(json_get "$tmp/chk" "d['valid'] and d['joint_motors'] == 0 and d['motors'] == 1") &&
+    [ "$v" = True ] && ok design-auto || bad design-auto "$v $(cat "$tmp/err")"
+expect finished 2 "$L" candidates "$tmp/arm-mech.json" --motor driver &&
+    grep -q "the design is finished" "$tmp/err" && ok finished || bad finished "$(cat "$tmp/err")"
+
 echo "cli: $pass passed, $fail failed"
 [ "$fail" -eq 0 ]
