@@ -170,6 +170,9 @@ int lk_assembly_joint_motors(const struct lk_assembly *a);
 /* Motor angle of motor `m` at phase t in [0, 1) and its derivative d/dt. */
 double lk_motor_angle(const struct lk_motor *m, double t, double *dangle_dt);
 
+/* Deep copy of a target into uninitialised `dst`. 0 or LK_ENOMEM (dst then empty). */
+int lk_target_copy(struct lk_target *dst, const struct lk_target *src);
+
 /* Free a target's contents and empty it. */
 void lk_target_release(struct lk_target *t);
 

@@ -52,6 +52,8 @@ struct lk_motion {
     struct lk_event *events;
     int newton_iterations; /* total over the cycle, for benchmarks */
     int substeps;          /* sub-steps taken beyond one per sample */
+    long sigma_iterations; /* Lanczos steps for sigma_min over the cycle */
+    int sigma_fallbacks;   /* samples where the SVD answered instead */
 };
 
 void lk_motion_release(struct lk_motion *m); /* frees contents, not m */

@@ -202,17 +202,28 @@ int lk_assembly_copy(struct lk_assembly *dst, const struct lk_assembly *src)
         dst->markers[i].id = lk__strdup(src->markers[i].id, &fail);
         dst->markers[i].extra = lk__strdup(src->markers[i].extra, &fail);
     }
-    const struct lk_target *ts = &src->target;
-    struct lk_target *td = &dst->target;
-    td->samples = ts->samples;
-    td->characteristic_length = ts->characteristic_length;
-    td->extra = lk__strdup(ts->extra, &fail);
-    td->states = dup_tracks(ts->states, ts->n_states, 3 * (size_t)ts->samples, &fail);
-    td->n_states = td->states ? ts->n_states : 0;
-    td->markers = dup_tracks(ts->markers, ts->n_markers, 2 * (size_t)ts->samples, &fail);
-    td->n_markers = td->markers ? ts->n_markers : 0;
+    if (lk_target_copy(&dst->target, &src->target))
+        fail = 1;
     if (fail) {
         lk_assembly_release(dst);
+        return LK_ENOMEM;
+    }
+    return 0;
+}
+
+int lk_target_copy(struct lk_target *dst, const struct lk_target *src)
+{
+    int fail = 0;
+    memset(dst, 0, sizeof *dst);
+    dst->samples = src->samples;
+    dst->characteristic_length = src->characteristic_length;
+    dst->extra = lk__strdup(src->extra, &fail);
+    dst->states = dup_tracks(src->states, src->n_states, 3 * (size_t)src->samples, &fail);
+    dst->n_states = dst->states ? src->n_states : 0;
+    dst->markers = dup_tracks(src->markers, src->n_markers, 2 * (size_t)src->samples, &fail);
+    dst->n_markers = dst->markers ? src->n_markers : 0;
+    if (fail) {
+        lk_target_release(dst);
         return LK_ENOMEM;
     }
     return 0;

@@ -41,6 +41,8 @@ struct lk__lin;
 
 struct lk__lin *lk__lin_new(int m, int nnz, const int *rows, const int *cols, int sparse);
 void lk__lin_free(struct lk__lin *l);
+/* Forget pivots chosen before, so the next factorisation does not depend on history. */
+void lk__lin_reset(struct lk__lin *l);
 /* Value array of the nnz entries, in pattern order; fill it before lk__lin_factor(). */
 double *lk__lin_values(struct lk__lin *l);
 /* Factor the current values. 0, or LK_ESINGULAR when a pivot is (numerically) zero. */

@@ -2,8 +2,8 @@
  * Factorisations of the constraint Jacobian for the Newton solver and the inverse
  * iteration that estimates its smallest singular value.
  *
- * Dense backend: the matrix is scattered into a column-major array and factored by
- * LAPACK's dgetrf with partial pivoting. Sparse backend: SuiteSparse KLU on the fixed
+ * Dense backend: the matrix is scattered into a column-major array and factored with
+ * partial pivoting (the dgetf2 algorithm, written out: see lu_factor()). Sparse backend: SuiteSparse KLU on the fixed
  * pattern. The pattern is analysed once (BTF + AMD); the first factorisation chooses
  * pivots, later ones reuse them (klu_refactor) as long as the reciprocal pivot growth
  * stays healthy, and factor afresh otherwise, so poses near singular still get a pivoted
@@ -125,6 +125,12 @@ void lk__lin_free(struct lk__lin *l)
     free(l);
 }
 
+void lk__lin_reset(struct lk__lin *l)
+{
+    if (l->num)
+        klu_free_numeric(&l->num, &l->common);
+}
+
 double *lk__lin_values(struct lk__lin *l)
 {
     return l->vals;
@@ -169,15 +175,103 @@ static int factor_sparse(struct lk__lin *l)
     return 0;
 }
 
+/*
+ * LU with partial pivoting, column-major, in place: the right-looking algorithm LAPACK's
+ * dgetf2 uses, written out because at these sizes (up to a few dozen rows) the cost of
+ * calling into OpenBLAS (argument checks, locks, dispatch) is larger than the arithmetic.
+ * ipiv is 1-based like LAPACK's. Returns 0 or LK_ESINGULAR (an exactly zero pivot).
+ */
+static int lu_factor(double *a, int m, lapack_int *ipiv)
+{
+    for (int k = 0; k < m; k++) {
+        double *ck = a + (size_t)k * m;
+        int p = k;
+        double best = fabs(ck[k]);
+        for (int i = k + 1; i < m; i++)
+            if (fabs(ck[i]) > best)
+                best = fabs(ck[i]), p = i;
+        ipiv[k] = p + 1;
+        if (best == 0)
+            return LK_ESINGULAR;
+        if (p != k)
+            for (int j = 0; j < m; j++) {
+                double *cj = a + (size_t)j * m, t = cj[k];
+                cj[k] = cj[p];
+                cj[p] = t;
+            }
+        double inv = 1.0 / ck[k];
+        for (int i = k + 1; i < m; i++)
+            ck[i] *= inv;
+        for (int j = k + 1; j < m; j++) {
+            double *cj = a + (size_t)j * m, f = cj[k];
+            if (f == 0)
+                continue;
+            for (int i = k + 1; i < m; i++)
+                cj[i] -= f * ck[i];
+        }
+    }
+    return 0;
+}
+
+/* Solve with the factors of lu_factor(): A x = b, or A^T x = b. */
+static void lu_solve(const double *a, int m, const lapack_int *ipiv, double *b, int trans)
+{
+    if (!trans) {
+        for (int k = 0; k < m; k++) {
+            int p = ipiv[k] - 1;
+            if (p != k) {
+                double t = b[k];
+                b[k] = b[p];
+                b[p] = t;
+            }
+        }
+        for (int j = 0; j < m; j++) { /* L y = Pb, unit diagonal, by columns */
+            const double *cj = a + (size_t)j * m;
+            double bj = b[j];
+            if (bj != 0)
+                for (int i = j + 1; i < m; i++)
+                    b[i] -= bj * cj[i];
+        }
+        for (int j = m - 1; j >= 0; j--) { /* U x = y */
+            const double *cj = a + (size_t)j * m;
+            b[j] /= cj[j];
+            double bj = b[j];
+            if (bj != 0)
+                for (int i = 0; i < j; i++)
+                    b[i] -= bj * cj[i];
+        }
+        return;
+    }
+    for (int j = 0; j < m; j++) { /* U^T y = b: column j of U is row j of U^T */
+        const double *cj = a + (size_t)j * m;
+        double s = b[j];
+        for (int i = 0; i < j; i++)
+            s -= cj[i] * b[i];
+        b[j] = s / cj[j];
+    }
+    for (int j = m - 1; j >= 0; j--) { /* L^T z = y */
+        const double *cj = a + (size_t)j * m;
+        double s = b[j];
+        for (int i = j + 1; i < m; i++)
+            s -= cj[i] * b[i];
+        b[j] = s;
+    }
+    for (int k = m - 1; k >= 0; k--) {
+        int p = ipiv[k] - 1;
+        if (p != k) {
+            double t = b[k];
+            b[k] = b[p];
+            b[p] = t;
+        }
+    }
+}
+
 int lk__lin_factor(struct lk__lin *l)
 {
     if (l->sparse)
         return factor_sparse(l);
     lk__lin_dense(l, l->a);
-    lapack_int info = LAPACKE_dgetrf_work(LAPACK_COL_MAJOR, l->m, l->m, l->a, l->m, l->ipiv);
-    if (info != 0)
-        return LK_ESINGULAR;
-    return 0;
+    return lu_factor(l->a, l->m, l->ipiv);
 }
 
 void lk__lin_solve(struct lk__lin *l, double *b, int trans)
@@ -189,8 +283,7 @@ void lk__lin_solve(struct lk__lin *l, double *b, int trans)
             klu_solve(l->sym, l->num, l->m, 1, b, &l->common);
         return;
     }
-    LAPACKE_dgetrs_work(LAPACK_COL_MAJOR, trans ? 'T' : 'N', l->m, 1, l->a, l->m, l->ipiv, b,
-                        l->m);
+    lu_solve(l->a, l->m, l->ipiv, b, trans);
 }
 
 /* Parity of a permutation p of 0..n-1: +1 even, -1 odd. `seen` is scratch of n. */

@@ -75,21 +75,6 @@ const struct lk_target *lk_search_target(const struct lk_search *s)
     return &s->target;
 }
 
-static int copy_target(struct lk_target *dst, const struct lk_target *src)
-{
-    struct lk_assembly tmp, out;
-    lk_assembly_init(&tmp);
-    tmp.target = *src;
-    tmp.has_target = 1;
-    int rc = lk_assembly_copy(&out, &tmp);
-    if (rc)
-        return rc;
-    *dst = out.target;
-    memset(&out.target, 0, sizeof out.target);
-    lk_assembly_release(&out);
-    return 0;
-}
-
 /* Response of every component to a unit turn of the motor, others held: J z = e_row. */
 static int motor_twists(struct lk_search *s)
 {
@@ -162,7 +147,7 @@ struct lk_search *lk_search_new(const struct lk_assembly *a, int motor, struct l
     s->N = s->motion.samples;
     s->L = s->motion.characteristic_length;
     if (a->has_target && a->target.samples == s->N)
-        rc = copy_target(&s->target, &a->target);
+        rc = lk_target_copy(&s->target, &a->target);
     else
         rc = lk_target_from_motion(&s->target, a, &s->motion);
     if (rc)
@@ -703,7 +688,7 @@ int lk_replace_motor(const struct lk_assembly *src, int motor, int a, const doub
         goto fail;
     if (target && target != &dst->target) {
         lk_target_release(&dst->target);
-        if ((rc = copy_target(&dst->target, target)))
+        if ((rc = lk_target_copy(&dst->target, target)))
             goto fail;
         dst->has_target = 1;
     }

@@ -1,8 +1,8 @@
 /*
  * The kinematic solver: constraints and their analytic Jacobian, Newton's method with a
  * damped least-squares fallback, the motion cycle with a tangent predictor, adaptive
- * sub-steps and branch tracking, and sigma_min of the normalised Jacobian by inverse
- * iteration on the factorisation Newton already made.
+ * sub-steps and branch tracking, and sigma_min of the normalised Jacobian by Lanczos on
+ * (J^T J)^-1 with the factorisation Newton already made.
  *
  * Units. The solver works on the normalised state s = (alpha, x / L, y / L) per
  * component, with pin points q / L. The constraint rows then measure lengths in units of
@@ -37,9 +37,9 @@
 #define MAX_MOVE 0.35
 /* Closure tolerance (normalised) between the pose at t = 1 and at t = 0. */
 #define CLOSURE_TOL 1e-6
-/* Inverse iteration for sigma_min: relative tolerance and iteration cap. */
-#define SIGMA_TOL 1e-13
-#define SIGMA_MAX_ITER 60
+/* Lanczos for sigma_min: residual tolerance (relative) and step cap. */
+#define LANCZOS_TOL 1e-7
+#define LANCZOS_MAX 24
 /* Systems at least this large use the sparse (KLU) backend. */
 #define SPARSE_MIN_ROWS 30
 
@@ -55,8 +55,10 @@ struct lk_solver {
     int *slot_pin, *slot_motor, *slot_fixed;
     double *s, *s_prev, *s_pred, *c, *dx, *tan, *v, *w, *fix0, *dense, *tmp;
     double *qn; /* normalised pin points, 4 per pin */
+    double *krylov; /* m x (LANCZOS_MAX + 1) Lanczos basis */
     double *dmt; /* motor rates dm/dt at the current t */
     int factored; /* factors are those of J at s */
+    long sigma_iters; /* inverse-iteration steps, for benchmarks */
 };
 
 /* ---------------------------------------------------------------- pattern */
@@ -117,6 +119,7 @@ void lk_solver_free(struct lk_solver *S)
     free(S->slot_fixed);
     free(S->s);
     free(S->qn);
+    free(S->krylov);
     free(S->dmt);
     free(S);
 }
@@ -146,7 +149,8 @@ struct lk_solver *lk_solver_new(const struct lk_assembly *a, struct lk_error *er
     S->s = malloc((10 * m + m * m) * sizeof *S->s);
     S->qn = malloc(((size_t)a->n_pins * 4 + 1) * sizeof *S->qn);
     S->dmt = malloc(((size_t)a->n_motors + 1) * sizeof *S->dmt);
-    if (!S->fixed || !S->slot_pin || !S->slot_motor || !S->slot_fixed || !S->s || !S->qn ||
+    S->krylov = malloc(m * (LANCZOS_MAX + 1) * sizeof *S->krylov);
+    if (!S->krylov || !S->fixed || !S->slot_pin || !S->slot_motor || !S->slot_fixed || !S->s || !S->qn ||
         !S->dmt)
         goto nomem;
     S->s_prev = S->s + m;
@@ -383,11 +387,71 @@ double lk_sigma_min_svd(const double *jac, int m)
 }
 
 /*
- * Smallest singular value of the factored J by inverse iteration on (J^T J)^-1 =
- * J^-1 J^-T, two triangular solves per step, warm started from the previous sample's
- * vector in S->v. For unit v, mu = |J^-T v|^2 is the Rayleigh quotient of (J^T J)^-1,
- * which rises to 1 / sigma_min^2. When it has not settled within SIGMA_MAX_ITER (a
- * cluster of small singular values), the SVD answers instead.
+ * Largest eigenvalue of the symmetric tridiagonal matrix with diagonal d[0..k) and
+ * off-diagonal e[0..k-1), by bisection on Sturm counts, and its eigenvector y (unit,
+ * by two steps of inverse iteration). k <= LANCZOS_MAX.
+ */
+static double tridiag_top(const double *d, const double *e, int k, double *y)
+{
+    double lo = INFINITY, hi = -INFINITY;
+    for (int i = 0; i < k; i++) {
+        double r = (i > 0 ? fabs(e[i - 1]) : 0) + (i < k - 1 ? fabs(e[i]) : 0);
+        lo = fmin(lo, d[i] - r);
+        hi = fmax(hi, d[i] + r);
+    }
+    for (int it = 0; it < 200 && hi - lo > 1e-15 * fmax(fabs(hi), fabs(lo)); it++) {
+        double x = 0.5 * (lo + hi), q = 1;
+        int above = 0; /* eigenvalues greater than x */
+        for (int i = 0; i < k; i++) {
+            q = d[i] - x - (i > 0 ? e[i - 1] * e[i - 1] / q : 0);
+            if (q == 0)
+                q = -1e-300;
+            if (q > 0)
+                above++;
+        }
+        if (above >= 1)
+            lo = x;
+        else
+            hi = x;
+    }
+    double theta = 0.5 * (lo + hi), shift = theta * (1 + 1e-12) + 1e-300;
+    for (int i = 0; i < k; i++)
+        y[i] = 1.0;
+    double c[LANCZOS_MAX], z[LANCZOS_MAX];
+    for (int pass = 0; pass < 2; pass++) {
+        /* Solve (T - shift I) z = y by the Thomas algorithm. */
+        double den = d[0] - shift;
+        if (den == 0)
+            den = 1e-300;
+        c[0] = k > 1 ? e[0] / den : 0;
+        z[0] = y[0] / den;
+        for (int i = 1; i < k; i++) {
+            den = d[i] - shift - e[i - 1] * c[i - 1];
+            if (den == 0)
+                den = 1e-300;
+            c[i] = i < k - 1 ? e[i] / den : 0;
+            z[i] = (y[i] - e[i - 1] * z[i - 1]) / den;
+        }
+        for (int i = k - 2; i >= 0; i--)
+            z[i] -= c[i] * z[i + 1];
+        double n = 0;
+        for (int i = 0; i < k; i++)
+            n += z[i] * z[i];
+        n = sqrt(n);
+        for (int i = 0; i < k; i++)
+            y[i] = n > 0 ? z[i] / n : (i == 0);
+    }
+    return theta;
+}
+
+/*
+ * Smallest singular value of the factored J: Lanczos on (J^T J)^-1 = J^-1 J^-T, whose
+ * largest eigenvalue is 1 / sigma_min^2, each step two triangular solves with the
+ * factors Newton already made, with full reorthogonalisation. It starts from the
+ * previous sample's Ritz vector (S->v), so along a cycle it usually settles in a few
+ * steps. Converged when the residual bound beta_k |y_k| of the Ritz pair is below
+ * LANCZOS_TOL times the Ritz value (the value is then good to about the square of
+ * that); after LANCZOS_MAX steps the SVD answers instead.
  */
 static double sigma_min(struct lk_solver *S, int exact, int *fallbacks)
 {
@@ -398,32 +462,63 @@ static double sigma_min(struct lk_solver *S, int exact, int *fallbacks)
         lk__lin_dense(S->lin, S->dense);
         return lk_sigma_min_svd(S->dense, m);
     }
-    double mu_old = 0;
-    for (int it = 0; it < SIGMA_MAX_ITER; it++) {
-        double nv = 0;
+    double *Q = S->krylov, alpha[LANCZOS_MAX], beta[LANCZOS_MAX], y[LANCZOS_MAX];
+    double nv = 0;
+    for (int i = 0; i < m; i++)
+        nv += S->v[i] * S->v[i];
+    nv = sqrt(nv);
+    if (!(nv > 0) || !isfinite(nv)) {
+        for (int i = 0; i < m; i++)
+            S->v[i] = 1 + 0.01 * (i % 7);
+        nv = 0;
         for (int i = 0; i < m; i++)
             nv += S->v[i] * S->v[i];
         nv = sqrt(nv);
-        if (!(nv > 0) || !isfinite(nv)) {
-            for (int i = 0; i < m; i++)
-                S->v[i] = 1.0 / sqrt((double)m) * (1 + 0.01 * (i % 7));
-            continue;
-        }
+    }
+    for (int i = 0; i < m; i++)
+        Q[i] = S->v[i] / nv;
+    for (int k = 0; k < LANCZOS_MAX; k++) {
+        double *q = Q + (size_t)k * m, *w = S->w;
+        memcpy(w, q, (size_t)m * sizeof *w);
+        lk__lin_solve(S->lin, w, 1); /* J^-T q */
+        lk__lin_solve(S->lin, w, 0); /* J^-1 J^-T q */
+        double a = 0;
         for (int i = 0; i < m; i++)
-            S->w[i] = S->v[i] / nv;
-        lk__lin_solve(S->lin, S->w, 1); /* w = J^-T v */
-        double mu = 0;
-        for (int i = 0; i < m; i++)
-            mu += S->w[i] * S->w[i];
-        memcpy(S->v, S->w, (size_t)m * sizeof *S->v);
-        lk__lin_solve(S->lin, S->v, 0); /* v = J^-1 J^-T v */
-        if (!isfinite(mu))
+            a += q[i] * w[i];
+        if (!isfinite(a))
             return 0.0;
-        if (it > 0 && fabs(mu - mu_old) <= SIGMA_TOL * mu)
-            return 1.0 / sqrt(mu);
-        mu_old = mu;
+        alpha[k] = a;
+        for (int pass = 0; pass < 2; pass++) /* full reorthogonalisation, twice */
+            for (int j = 0; j <= k; j++) {
+                const double *qj = Q + (size_t)j * m;
+                double h = 0;
+                for (int i = 0; i < m; i++)
+                    h += qj[i] * w[i];
+                for (int i = 0; i < m; i++)
+                    w[i] -= h * qj[i];
+            }
+        double b = 0;
+        for (int i = 0; i < m; i++)
+            b += w[i] * w[i];
+        b = sqrt(b);
+        beta[k] = b;
+        double theta = tridiag_top(alpha, beta, k + 1, y);
+        if (b * fabs(y[k]) <= LANCZOS_TOL * theta || k + 1 == m || b <= 1e-300) {
+            S->sigma_iters += k + 1;
+            for (int i = 0; i < m; i++) {
+                double v = 0;
+                for (int j = 0; j <= k; j++)
+                    v += Q[(size_t)j * m + i] * y[j];
+                S->v[i] = v;
+            }
+            return theta > 0 ? 1.0 / sqrt(theta) : 0.0;
+        }
+        double *qn = Q + (size_t)(k + 1) * m;
+        for (int i = 0; i < m; i++)
+            qn[i] = w[i] / b;
     }
     (*fallbacks)++;
+    S->sigma_iters += LANCZOS_MAX;
     lk__lin_dense(S->lin, S->dense);
     return lk_sigma_min_svd(S->dense, m);
 }
@@ -584,6 +679,7 @@ int lk_solver_simulate(struct lk_solver *S, const struct lk_sim_options *opt,
     if (alloc_motion(mo, N, S->n, a->n_markers))
         return lk_error_set(err, LK_ENOMEM, -1, NULL, "out of memory");
     load_parameters(S);
+    lk__lin_reset(S->lin); /* the same answer whatever this solver did before */
     mo->characteristic_length = S->L;
     for (int i = 0; i < S->n; i++) {
         S->s[3 * i] = a->comps[i].state[0];
@@ -667,6 +763,9 @@ int lk_solver_simulate(struct lk_solver *S, const struct lk_sim_options *opt,
     }
     free(s0);
     mo->valid = !broken && mo->solved == N;
+    mo->sigma_iterations = S->sigma_iters;
+    mo->sigma_fallbacks = fallbacks;
+    S->sigma_iters = 0;
     return 0;
 }
 

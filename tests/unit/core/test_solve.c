@@ -357,8 +357,8 @@ TEST(solve_cannot_assemble)
     return 0;
 }
 
-/* Inverse iteration on the sparse (KLU) factors agrees with a full SVD every sample. */
-TEST(solve_sigma_inverse_iteration_lanternino)
+/* Lanczos on the sparse (KLU) factors agrees with a full SVD at every sample. */
+TEST(solve_sigma_lanczos_lanternino)
 {
     struct lk_assembly a;
     ASSERT_EQ(fx_character(&a, "lanternino.json"), 0);
