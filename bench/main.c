@@ -7,6 +7,9 @@
 
 #include "bench.h"
 
+/* OpenBLAS: keep it on the calling thread (see include/lk/cmaes.h). */
+void openblas_set_num_threads(int n);
+
 struct entry {
     const char *name;
     bench_fn fn;
@@ -39,6 +42,7 @@ static int by_name(const void *a, const void *b)
 
 int main(int argc, char **argv)
 {
+    openblas_set_num_threads(1); /* parallelism is ours, above BLAS */
     qsort(entries, (size_t)n_entries, sizeof *entries, by_name);
     for (int i = 0; i < n_entries; i++) {
         int run = argc < 2;

@@ -8,6 +8,9 @@
 
 #include "test.h"
 
+/* OpenBLAS: keep it on the calling thread (see include/lk/cmaes.h). */
+void openblas_set_num_threads(int n);
+
 struct entry {
     const char *name, *file;
     test_fn fn;
@@ -66,6 +69,7 @@ static int selected(const char *name, int argc, char **argv)
 
 int main(int argc, char **argv)
 {
+    openblas_set_num_threads(1); /* parallelism is ours, above BLAS */
     int passed = 0, failed = 0;
     qsort(entries, (size_t)n_entries, sizeof *entries, by_name);
     for (int i = 0; i < n_entries; i++) {

@@ -1,0 +1,336 @@
+/*
+ * Global optimization on the command line: `linkage optimize` (CMA-ES over the added
+ * pins, with progress, checkpoints, Ctrl-C and --resume) and `linkage robustness` (share
+ * of fabrication-perturbed copies that lock, jump branch or flip).
+ */
+#include <math.h>
+#include <signal.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "cli/cli.h"
+#include "lk/io.h"
+#include "lk/optrun.h"
+
+static volatile sig_atomic_t interrupted;
+
+static void on_sigint(int sig)
+{
+    (void)sig;
+    interrupted = 1;
+}
+
+struct run_ctx {
+    const char *checkpoint;
+    int tty;
+    long long budget;
+    int write_failed;
+};
+
+static int progress(void *ctx, const struct lk_optrun_progress *p)
+{
+    struct run_ctx *c = ctx;
+    if (c->tty) {
+        int width = 30, done = c->budget > 0 ? (int)(width * p->evaluations / c->budget) : 0;
+        if (done > width)
+            done = width;
+        fprintf(stderr, "\r[%.*s%*s] gen %lld, %lld evals, best %.5g (marker_rms %.4g, "
+                        "sigma_min %.3g) ",
+                done, "##############################", width - done, "", p->generation,
+                p->evaluations, p->best, p->terms.marker_rms, p->terms.sigma_min_min);
+    }
+    return interrupted;
+}
+
+static void checkpoint(void *ctx, const void *blob, size_t n)
+{
+    struct run_ctx *c = ctx;
+    if (c->checkpoint && lk_io_write_file(c->checkpoint, blob, n) != 0)
+        c->write_failed = 1;
+}
+
+static json_t *terms_json(const struct lk_objective_terms *t)
+{
+    json_t *o = json_object();
+    json_object_set_new(o, "total", json_real(t->total));
+    json_object_set_new(o, "marker", json_real(t->marker));
+    json_object_set_new(o, "state", json_real(t->state));
+    json_object_set_new(o, "joint", json_real(t->joint));
+    json_object_set_new(o, "singular", json_real(t->singular));
+    json_object_set_new(o, "valid", json_boolean(t->valid));
+    return o;
+}
+
+static json_t *num(double x)
+{
+    return isfinite(x) ? json_real(x) : json_null();
+}
+
+/* Target from the motion of the assembly in `path` (a character file). */
+static int target_from_file(const char *cmd, const char *path, struct lk_target *t)
+{
+    struct lk_assembly in;
+    struct lk_motion m;
+    struct lk_error err;
+    int rc = cli_read_assembly(cmd, path, &in);
+    if (rc)
+        return rc;
+    if (lk_simulate(&in, NULL, &m, &err) != 0) {
+        rc = cli_fail_err(cmd, path, &err);
+    } else {
+        if (m.solved != m.samples)
+            rc = cli_fail(cmd, "%s: the target input does not move through its cycle", path);
+        else if (lk_target_from_motion(t, &in, &m))
+            rc = cli_fail(cmd, "out of memory");
+        lk_motion_release(&m);
+    }
+    lk_assembly_release(&in);
+    return rc;
+}
+
+static int run_optimize(int argc, char **argv)
+{
+    const char *cmd = "optimize", *file = NULL, *target = NULL, *out = NULL, *ck = NULL;
+    const char *resume = NULL, *v;
+    long evals = 2000, seed = 1, threads = 1;
+    double sigma0 = 0.05;
+    int no_singular = 0;
+    for (int i = 1; i < argc; i++) {
+        int missing = 0;
+        if ((v = cli_opt_value(argc, argv, &i, "--target", &missing)))
+            target = v;
+        else if ((v = cli_opt_value(argc, argv, &i, "--evals", &missing))) {
+            if (cli_parse_int(v, 1, 100000000L, &evals))
+                return cli_fail(cmd, "--evals takes a positive integer, got '%s'", v);
+        } else if ((v = cli_opt_value(argc, argv, &i, "--seed", &missing))) {
+            if (cli_parse_int(v, 0, 0x7fffffffL, &seed))
+                return cli_fail(cmd, "--seed takes a non-negative integer, got '%s'", v);
+        } else if ((v = cli_opt_value(argc, argv, &i, "--threads", &missing))) {
+            if (cli_parse_int(v, 1, 64, &threads))
+                return cli_fail(cmd, "--threads takes an integer from 1 to 64, got '%s'", v);
+        } else if ((v = cli_opt_value(argc, argv, &i, "--sigma0", &missing))) {
+            if (cli_parse_double(v, &sigma0) || !(sigma0 > 0))
+                return cli_fail(cmd, "--sigma0 takes a positive step (in units of L), got '%s'",
+                                v);
+        } else if ((v = cli_opt_value(argc, argv, &i, "--checkpoint", &missing)))
+            ck = v;
+        else if ((v = cli_opt_value(argc, argv, &i, "--resume", &missing)))
+            resume = v;
+        else if (strcmp(argv[i], "--no-singular") == 0)
+            no_singular = 1;
+        else if ((v = cli_opt_value(argc, argv, &i, "-o", &missing)))
+            out = v;
+        else if (missing)
+            return cli_fail(cmd, "%s needs a value", argv[i]);
+        else if (argv[i][0] == '-' && argv[i][1])
+            return cli_fail(cmd, "unknown option '%s' (see linkage optimize --help)", argv[i]);
+        else if (!file)
+            file = argv[i];
+        else
+            return cli_fail(cmd, "one MECH only, got '%s' too", argv[i]);
+    }
+    if (!file || !out)
+        return cli_fail(cmd, "needs MECH and -o OUT (see linkage optimize --help)");
+    struct lk_assembly a;
+    int rc = cli_read_assembly(cmd, file, &a);
+    if (rc)
+        return rc;
+    struct lk_target tg = {0};
+    if (target && (rc = target_from_file(cmd, target, &tg))) {
+        lk_assembly_release(&a);
+        return rc;
+    }
+    void *blob = NULL;
+    size_t blen = 0;
+    if (resume) {
+        struct lk_error e;
+        lk_error_clear(&e);
+        blob = lk_io_slurp(resume, 64u << 20, &blen, &e);
+        if (!blob) {
+            rc = cli_fail_err(cmd, resume, &e);
+            goto out;
+        }
+    }
+    struct run_ctx ctx = {.checkpoint = ck ? ck : resume, .tty = isatty(2), .budget = evals};
+    struct lk_optrun_options opt;
+    lk_optrun_defaults(&opt);
+    opt.evals = evals;
+    opt.seed = (uint64_t)seed;
+    opt.threads = (int)threads;
+    opt.sigma0 = sigma0;
+    if (no_singular)
+        opt.weights.singular = 0;
+    opt.progress = progress;
+    opt.checkpoint = checkpoint;
+    opt.ctx = &ctx;
+    opt.resume = blob;
+    opt.resume_len = blen;
+    struct sigaction sa = {.sa_handler = on_sigint}, old;
+    sigaction(SIGINT, &sa, &old);
+    struct timespec t0, t1;
+    clock_gettime(CLOCK_MONOTONIC, &t0);
+    struct lk_optrun_result res;
+    struct lk_error err;
+    rc = lk_optrun(&a, target ? &tg : NULL, &opt, &res, &err);
+    clock_gettime(CLOCK_MONOTONIC, &t1);
+    sigaction(SIGINT, &old, NULL);
+    if (ctx.tty)
+        fputc('\n', stderr);
+    if (rc) {
+        rc = cli_fail_err(cmd, file, &err);
+        goto out;
+    }
+    if (ctx.write_failed)
+        fprintf(stderr, "linkage optimize: warning: could not write the checkpoint %s\n",
+                ctx.checkpoint);
+    if (res.canceled) {
+        if (ctx.checkpoint)
+            fprintf(stderr, "linkage optimize: interrupted after %lld evaluations; the "
+                            "checkpoint %s resumes it (--resume %s)\n",
+                    res.evaluations, ctx.checkpoint, ctx.checkpoint);
+        else
+            fprintf(stderr, "linkage optimize: interrupted after %lld evaluations (no "
+                            "--checkpoint given: nothing saved)\n",
+                    res.evaluations);
+        lk_optrun_result_release(&res);
+        rc = 130;
+        goto out;
+    }
+    char *text = lk_io_write_assembly(&res.assembly);
+    rc = text ? cli_write_text(cmd, out, text) : cli_fail(cmd, "out of memory");
+    free(text);
+    if (!rc) {
+        json_t *o = json_object();
+        json_object_set_new(o, "before", terms_json(&res.before));
+        json_object_set_new(o, "after", terms_json(&res.after));
+        json_object_set_new(o, "marker_rms_before", num(res.before.marker_rms));
+        json_object_set_new(o, "marker_rms_after", num(res.after.marker_rms));
+        json_object_set_new(o, "sigma_min_min_before", num(res.before.sigma_min_min));
+        json_object_set_new(o, "sigma_min_min_after", num(res.after.sigma_min_min));
+        json_object_set_new(o, "evaluations", json_integer(res.evaluations));
+        json_object_set_new(o, "generations", json_integer(res.generations));
+        json_object_set_new(o, "stop", json_string(res.stop));
+        json_object_set_new(o, "seconds", json_real((t1.tv_sec - t0.tv_sec) +
+                                                    (t1.tv_nsec - t0.tv_nsec) / 1e9));
+        char *line = json_dumps(o, JSON_COMPACT | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(8));
+        if (line)
+            printf("%s\n", line);
+        free(line);
+        json_decref(o);
+    }
+    lk_optrun_result_release(&res);
+out:
+    free(blob);
+    lk_target_release(&tg);
+    lk_assembly_release(&a);
+    return rc;
+}
+
+CLI_COMMAND(optimize, "optimize", "optimize a mechanism's added pins with CMA-ES",
+            "usage: linkage optimize MECH [--target INPUT] [--evals N] [--seed S]\n"
+            "                        [--threads T] [--sigma0 X] [--checkpoint FILE]\n"
+            "                        [--resume FILE] [--no-singular] -o OUT\n\n"
+            "Global optimization (PAPER.md 5.2): CMA-ES over the local coordinates of the\n"
+            "pins added during topology design and the lengths of the added links,\n"
+            "minimising 100 E_marker + 100 E_state + 500 E_joint + E_singular against the\n"
+            "target (MECH's own `target`, or the motion of INPUT). Shows progress on a\n"
+            "terminal, writes the optimized mechanism to OUT and a summary JSON line on\n"
+            "stdout (terms, marker_rms and sigma_min_min before and after, evaluations,\n"
+            "seconds). Ctrl-C stops after the current generation; the checkpoint (written\n"
+            "every generation) continues it with --resume, exactly as if uninterrupted.\n\n"
+            "  --evals N        evaluation budget (default 2000)\n"
+            "  --seed S         random seed (default 1); the result does not depend on -T\n"
+            "  --threads T      threads evaluating the population (default 1)\n"
+            "  --sigma0 X       initial step in units of L (default 0.05)\n"
+            "  --checkpoint F   write the optimizer state to F every generation\n"
+            "  --resume F       continue from the checkpoint F (and keep writing it)\n"
+            "  --no-singular    drop E_singular (motion terms only, for comparison)\n\n"
+            "Exit: 0 done, 2 bad input, 130 interrupted.\n",
+            run_optimize)
+
+/* ---------------------------------------------------------------- robustness */
+
+static int run_robustness(int argc, char **argv)
+{
+    const char *cmd = "robustness", *file = NULL, *tol_s = NULL, *flip_s = NULL, *v;
+    long trials = 100, seed = 1;
+    for (int i = 1; i < argc; i++) {
+        int missing = 0;
+        if ((v = cli_opt_value(argc, argv, &i, "--tolerance", &missing)))
+            tol_s = v;
+        else if ((v = cli_opt_value(argc, argv, &i, "--flip", &missing)))
+            flip_s = v;
+        else if ((v = cli_opt_value(argc, argv, &i, "--trials", &missing))) {
+            if (cli_parse_int(v, 1, 1000000, &trials))
+                return cli_fail(cmd, "--trials takes a positive integer, got '%s'", v);
+        } else if ((v = cli_opt_value(argc, argv, &i, "--seed", &missing))) {
+            if (cli_parse_int(v, 0, 0x7fffffffL, &seed))
+                return cli_fail(cmd, "--seed takes a non-negative integer, got '%s'", v);
+        } else if (missing)
+            return cli_fail(cmd, "%s needs a value", argv[i]);
+        else if (argv[i][0] == '-' && argv[i][1])
+            return cli_fail(cmd, "unknown option '%s' (see linkage robustness --help)",
+                            argv[i]);
+        else if (!file)
+            file = argv[i];
+        else
+            return cli_fail(cmd, "one MECH only, got '%s' too", argv[i]);
+    }
+    if (!file || !tol_s)
+        return cli_fail(cmd, "needs MECH and --tolerance T (see linkage robustness --help)");
+    struct lk_assembly a;
+    int rc = cli_read_assembly(cmd, file, &a);
+    if (rc)
+        return rc;
+    double L = a.has_target ? a.target.characteristic_length : lk_assembly_length(&a);
+    double tol, flip;
+    /* A length in file units, or a fraction of L with a trailing "L" ("0.005L"). */
+    char buf[64];
+    const char *vals[2] = {tol_s, flip_s ? flip_s : "0.05L"};
+    double *outs[2] = {&tol, &flip};
+    for (int k = 0; k < 2; k++) {
+        size_t n = strlen(vals[k]);
+        int frac = n > 1 && (vals[k][n - 1] == 'L' || vals[k][n - 1] == 'l');
+        snprintf(buf, sizeof buf, "%.*s", (int)(frac ? n - 1 : n), vals[k]);
+        if (cli_parse_double(buf, outs[k]) || *outs[k] < 0) {
+            lk_assembly_release(&a);
+            return cli_fail(cmd, "%s takes a length (file units) or a fraction of L such as "
+                            "0.005L, got '%s'",
+                            k ? "--flip" : "--tolerance", vals[k]);
+        }
+        if (frac)
+            *outs[k] *= L;
+    }
+    struct lk_robustness r;
+    struct lk_error err;
+    if (lk_robustness(&a, tol, flip, (int)trials, (unsigned long long)seed, &r, &err) != 0) {
+        rc = cli_fail_err(cmd, file, &err);
+    } else {
+        json_t *o = json_pack("{s:f,s:f,s:i,s:i,s:i,s:i,s:i,s:f,s:f,s:f,s:f}", "tolerance", tol,
+                              "flip_threshold", flip, "trials", r.trials, "locked", r.locked,
+                              "jumped", r.jumped, "flipped", r.flipped, "ok", r.ok,
+                              "failure_share",
+                              (double)(r.locked + r.jumped + r.flipped) / r.trials,
+                              "worst_deviation", r.worst_deviation, "characteristic_length",
+                              L, "tolerance_over_L", tol / L);
+        char *line = json_dumps(o, JSON_COMPACT | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(6));
+        if (line)
+            printf("%s\n", line);
+        free(line);
+        json_decref(o);
+    }
+    lk_assembly_release(&a);
+    return rc;
+}
+
+CLI_COMMAND(robustness, "robustness", "share of fabrication-perturbed copies that fail",
+            "usage: linkage robustness MECH --tolerance T [--trials N] [--seed S]\n"
+            "                          [--flip D]\n\n"
+            "Perturb every pin coordinate of MECH by a uniform offset in [-T, T] (file units,\n"
+            "or a fraction of L written like 0.005L), simulate each of N trials (default\n"
+            "100) and report how many lock, jump branch, or flip to another configuration\n"
+            "(a marker strays more than D from the unperturbed motion; default 0.05L), and\n"
+            "the worst marker deviation over L (PAPER.md Fig. 11).\n",
+            run_robustness)

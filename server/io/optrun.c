@@ -1,0 +1,276 @@
+/*
+ * Global optimization runs: CMA-ES ask and tell, the population spread over worker
+ * threads (one evaluator each, rows handed out by an atomic counter, so the values do not
+ * depend on which thread computed them), progress and a checkpoint per generation.
+ *
+ * Checkpoint blob: "LKOR" magic, version, the fingerprint of the mechanism and the
+ * dimension, the best terms so far, then the CMA-ES state blob (lk_cmaes_save()).
+ */
+#include <math.h>
+#include <pthread.h>
+#include <stdatomic.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "lk/candidates.h"
+#include "lk/cmaes.h"
+#include "lk/optrun.h"
+
+void lk_optrun_defaults(struct lk_optrun_options *o)
+{
+    memset(o, 0, sizeof *o);
+    o->evals = 2000;
+    o->seed = 1;
+    o->threads = 1;
+    o->sigma0 = 0.05;
+    lk_objective_defaults(&o->weights);
+}
+
+void lk_optrun_result_release(struct lk_optrun_result *r)
+{
+    lk_assembly_release(&r->assembly);
+    memset(r, 0, sizeof *r);
+}
+
+struct pool {
+    struct lk_evaluator **ev;
+    const double *pop;
+    double *fit;
+    struct lk_objective_terms *terms;
+    int dim, lambda;
+    atomic_int next;
+    atomic_int failed;
+};
+
+struct slot {
+    struct pool *p;
+    int id;
+};
+
+static void *eval_worker(void *arg)
+{
+    struct slot *s = arg;
+    struct pool *p = s->p;
+    for (;;) {
+        int k = atomic_fetch_add(&p->next, 1);
+        if (k >= p->lambda)
+            return NULL;
+        if (lk_evaluate(p->ev[s->id], p->pop + (size_t)k * p->dim, &p->terms[k]) != 0)
+            atomic_store(&p->failed, 1);
+        p->fit[k] = p->terms[k].total;
+    }
+}
+
+static void eval_population(struct pool *p, int threads)
+{
+    pthread_t tid[64];
+    struct slot slots[64];
+    int started = 0;
+    atomic_store(&p->next, 0);
+    for (int t = 1; t < threads && t < 64; t++) {
+        slots[t] = (struct slot){p, t};
+        if (pthread_create(&tid[started], NULL, eval_worker, &slots[t]) == 0)
+            started++;
+    }
+    slots[0] = (struct slot){p, 0};
+    eval_worker(&slots[0]);
+    for (int t = 0; t < started; t++)
+        pthread_join(tid[t], NULL);
+}
+
+#define MAGIC 0x524f4b4cu /* "LKOR" */
+struct blob_head {
+    uint32_t magic, version;
+    uint64_t fingerprint;
+    int32_t dim, pad;
+    struct lk_objective_terms best;
+};
+
+int lk_optrun(const struct lk_assembly *mech, const struct lk_target *target,
+              const struct lk_optrun_options *opt, struct lk_optrun_result *res,
+              struct lk_error *err)
+{
+    memset(res, 0, sizeof *res);
+    lk_assembly_init(&res->assembly);
+    lk_error_clear(err);
+    struct lk_target own = {0};
+    struct lk_motion m0 = {0};
+    if (!target) {
+        if (mech->has_target) {
+            target = &mech->target;
+        } else {
+            int rc = lk_simulate(mech, NULL, &m0, err);
+            if (rc)
+                return rc;
+            rc = lk_target_from_motion(&own, mech, &m0);
+            lk_motion_release(&m0);
+            if (rc)
+                return lk_error_set(err, LK_ESTATE, -1, NULL,
+                                    "the mechanism has no target and does not move validly");
+            target = &own;
+        }
+    }
+    struct lk_design_space sp;
+    int rc = lk_design_space_init(&sp, mech, target->characteristic_length, err);
+    if (rc) {
+        lk_target_release(&own);
+        return rc;
+    }
+    int n = sp.n, threads = opt->threads > 0 ? opt->threads : 1;
+    if (threads > 64)
+        threads = 64;
+    uint64_t fp = lk_assembly_fingerprint(mech);
+    struct lk_cmaes cm;
+    memset(&cm, 0, sizeof cm);
+    double *x0 = malloc(sizeof(double) * n), *lo = malloc(sizeof(double) * n);
+    double *hi = malloc(sizeof(double) * n), *best_x = malloc(sizeof(double) * n);
+    struct pool pool = {.dim = n};
+    pool.ev = calloc((size_t)threads, sizeof *pool.ev);
+    double *pop = NULL;
+    void *blob = NULL;
+    if (!x0 || !lo || !hi || !best_x || !pool.ev)
+        goto nomem;
+    lk_design_space_get(&sp, mech, x0);
+    for (int i = 0; i < n; i++) {
+        lo[i] = x0[i] - 1.0;
+        hi[i] = x0[i] + 1.0;
+        if (sp.params[i].coord == 2)
+            lo[i] = fmax(0.02, fmin(lo[i], 0.5 * x0[i]));
+    }
+    for (int t = 0; t < threads; t++)
+        if (!(pool.ev[t] = lk_evaluator_new(mech, target, &sp, &opt->weights, err)))
+            goto fail;
+    if ((rc = lk_evaluate(pool.ev[0], x0, &res->before)))
+        goto nomem;
+    struct lk_cmaes_params cp = {.dim = n,
+                                 .x0 = x0,
+                                 .sigma0 = opt->sigma0 > 0 ? opt->sigma0 : 0.05,
+                                 .lambda = opt->lambda,
+                                 .seed = opt->seed,
+                                 .lower = lo,
+                                 .upper = hi,
+                                 .max_evals = opt->evals > 0 ? opt->evals : 2000};
+    if ((rc = lk_cmaes_init(&cm, &cp))) {
+        lk_error_set(err, rc, -1, NULL, "cannot start CMA-ES: %s", lk_strerror(rc));
+        goto fail;
+    }
+    struct lk_objective_terms best = res->before;
+    memcpy(best_x, x0, sizeof(double) * n);
+    if (opt->resume) {
+        const struct blob_head *h = opt->resume;
+        if (opt->resume_len < sizeof *h || h->magic != MAGIC || h->version != 1) {
+            rc = lk_error_set(err, LK_EFORMAT, -1, NULL, "not a checkpoint of this program");
+            goto fail;
+        }
+        if (h->fingerprint != fp || h->dim != n) {
+            rc = lk_error_set(err, LK_EINVAL, -1, NULL,
+                              "the checkpoint belongs to another mechanism");
+            goto fail;
+        }
+        if ((rc = lk_cmaes_load(&cm, (const char *)opt->resume + sizeof *h,
+                                opt->resume_len - sizeof *h))) {
+            lk_error_set(err, rc, -1, NULL, "the checkpoint is damaged (%s)", lk_strerror(rc));
+            goto fail;
+        }
+        if (h->best.total < best.total) {
+            best = h->best;
+            memcpy(best_x, lk_cmaes_best_x(&cm), sizeof(double) * n);
+        }
+    }
+    int maxl = lk_cmaes_max_lambda(&cm);
+    pop = malloc(sizeof(double) * (size_t)maxl * n);
+    pool.fit = malloc(sizeof(double) * (size_t)maxl);
+    pool.terms = malloc(sizeof *pool.terms * (size_t)maxl);
+    if (!pop || !pool.fit || !pool.terms)
+        goto nomem;
+    res->stop = "running";
+    while (!lk_cmaes_stop(&cm)) {
+        int lambda = lk_cmaes_lambda(&cm);
+        if ((rc = lk_cmaes_ask(&cm, pop)))
+            break;
+        pool.pop = pop;
+        pool.lambda = lambda;
+        eval_population(&pool, threads);
+        if (atomic_load(&pool.failed)) {
+            rc = lk_error_set(err, LK_ENOMEM, -1, NULL, "out of memory during evaluation");
+            goto fail;
+        }
+        double mean = 0;
+        for (int k = 0; k < lambda; k++) {
+            mean += pool.fit[k] / lambda;
+            if (pool.fit[k] < best.total) {
+                best = pool.terms[k];
+                memcpy(best_x, pop + (size_t)k * n, sizeof(double) * n);
+            }
+        }
+        if ((rc = lk_cmaes_tell(&cm, pool.fit)) != 0 && rc != LK_ENOMEM)
+            break;
+        if (opt->checkpoint) {
+            size_t bn = sizeof(struct blob_head) + lk_cmaes_state_size(&cm);
+            void *nb = realloc(blob, bn);
+            if (!nb)
+                goto nomem;
+            blob = nb;
+            struct blob_head h = {.magic = MAGIC, .version = 1, .fingerprint = fp, .dim = n,
+                                  .best = best};
+            memcpy(blob, &h, sizeof h);
+            if (lk_cmaes_save(&cm, (char *)blob + sizeof h, bn - sizeof h) == 0)
+                opt->checkpoint(opt->ctx, blob, bn);
+        }
+        struct lk_optrun_progress pr = {.generation = lk_cmaes_generation(&cm),
+                                        .evaluations = lk_cmaes_evaluations(&cm),
+                                        .best = best.total,
+                                        .mean = mean,
+                                        .terms = best,
+                                        .sigma = lk_cmaes_sigma(&cm)};
+        if (opt->progress && opt->progress(opt->ctx, &pr)) {
+            res->canceled = 1;
+            break;
+        }
+    }
+    rc = 0;
+    res->stop = res->canceled ? "canceled" : lk_cmaes_stop_name(lk_cmaes_stop(&cm));
+    res->evaluations = lk_cmaes_evaluations(&cm);
+    res->generations = lk_cmaes_generation(&cm);
+    res->after = best;
+    if ((rc = lk_assembly_copy(&res->assembly, mech)))
+        goto nomem;
+    lk_design_space_set(&sp, &res->assembly, best_x);
+    /* Start the file at the optimized pose so it reads as assembled. */
+    {
+        struct lk_motion mm;
+        if (lk_simulate(&res->assembly, NULL, &mm, NULL) == 0) {
+            if (mm.solved > 0)
+                for (int i = 0; i < res->assembly.n_comps; i++)
+                    memcpy(res->assembly.comps[i].state, mm.states + 3 * i, 3 * sizeof(double));
+            lk_motion_release(&mm);
+        }
+    }
+    if (target != &mech->target) {
+        lk_target_release(&res->assembly.target);
+        if ((rc = lk_target_copy(&res->assembly.target, target)))
+            goto nomem;
+        res->assembly.has_target = 1;
+    }
+    goto out;
+nomem:
+    rc = lk_error_set(err, LK_ENOMEM, -1, NULL, "out of memory");
+fail:
+    lk_optrun_result_release(res);
+out:
+    for (int t = 0; pool.ev && t < threads; t++)
+        lk_evaluator_free(pool.ev[t]);
+    free(pool.ev);
+    free(pool.fit);
+    free(pool.terms);
+    free(pop);
+    free(blob);
+    free(x0);
+    free(lo);
+    free(hi);
+    free(best_x);
+    lk_cmaes_release(&cm);
+    lk_design_space_release(&sp);
+    lk_target_release(&own);
+    return rc;
+}
