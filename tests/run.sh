@@ -30,8 +30,13 @@ suite() {
 }
 
 suite unit "$BUILD/test_unit"
-for s in tests/cli/run.sh tests/http/run.sh web/test/run.sh; do
-    [ -x "$s" ] && suite "$s" "$s"
+for s in tests/cli/run.sh tests/http/run.sh tests/fab/run.sh web/test/run.sh; do
+    [ -x "$s" ] || continue
+    if [ "$s" = web/test/run.sh ] && [ -n "${LK_SKIP_BROWSER:-}" ]; then
+        echo "== $s skipped (LK_SKIP_BROWSER)"
+        continue
+    fi
+    suite "$s" "$s"
 done
 echo "total: $total_pass passed, $total_fail failed"
 [ "$total_fail" -eq 0 ]
