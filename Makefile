@@ -92,10 +92,23 @@ check: test
 bench: deps-bench all $(BUILD)/bench_core
 	$(BUILD)/bench_core
 
-install: all
-	install -d $(DESTDIR)$(PREFIX)/bin
+SYSCONFDIR ?= $(if $(filter /usr,$(PREFIX)),/etc,$(PREFIX)/etc)
+UNITDIR    ?= $(PREFIX)/lib/systemd/system
+
+# Programs, the front end, migrations, the systemd unit and a sample configuration.
+install: $(LIBLK) $(LIBLKIO) $(LINKAGE) $(if $(DAEMON_SRC),$(DAEMON))
+	install -d $(DESTDIR)$(PREFIX)/bin $(DESTDIR)$(PREFIX)/share/linkage \
+	    $(DESTDIR)$(UNITDIR) $(DESTDIR)$(SYSCONFDIR)/linkage
 	install -m 755 $(LINKAGE) $(DESTDIR)$(PREFIX)/bin/
 	$(if $(DAEMON_SRC),install -m 755 $(DAEMON) $(DESTDIR)$(PREFIX)/bin/)
+	rm -rf $(DESTDIR)$(PREFIX)/share/linkage/web $(DESTDIR)$(PREFIX)/share/linkage/migrations
+	cp -r migrations $(DESTDIR)$(PREFIX)/share/linkage/migrations
+	mkdir -p $(DESTDIR)$(PREFIX)/share/linkage/web
+	tar -C web --exclude=./node_modules --exclude=./test --exclude=./package*.json -cf - . | \
+	    tar -C $(DESTDIR)$(PREFIX)/share/linkage/web -xf -
+	sed 's|@PREFIX@|$(PREFIX)|g; s|@SYSCONFDIR@|$(SYSCONFDIR)|g' docker/linkaged.service \
+	    > $(DESTDIR)$(UNITDIR)/linkaged.service
+	sed 's|@PREFIX@|$(PREFIX)|g' docker/linkaged.conf > $(DESTDIR)$(SYSCONFDIR)/linkage/linkaged.conf.sample
 
 clean:
 	rm -rf build build-san
