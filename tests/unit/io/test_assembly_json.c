@@ -190,3 +190,24 @@ TEST(io_nesting_limit)
     json_decref(st);
     return 0;
 }
+
+/* A document over the size limit is refused before parsing, one at the limit is parsed. */
+TEST(io_size_limit)
+{
+    size_t n = LK_IO_MAX_DOCUMENT + 1;
+    char *buf = malloc(n);
+    ASSERT(buf);
+    memset(buf, ' ', n);
+    buf[0] = '{';
+    buf[n - 1] = '}';
+    struct lk_assembly a;
+    struct lk_error err;
+    ASSERT_EQ(lk_io_read_assembly(buf, n, &a, &err), LK_ETOOBIG);
+    ASSERT_CONTAINS(err.text, "more than the limit");
+    /* One byte less: parsed (and found empty). */
+    buf[n - 2] = '}';
+    ASSERT_EQ(lk_io_read_assembly(buf, n - 1, &a, &err), LK_EFORMAT);
+    ASSERT_CONTAINS(err.text, "empty object");
+    free(buf);
+    return 0;
+}
