@@ -8,6 +8,7 @@ runs those whose names contain a filter (all without one) and closes with
 the shared folder with the example characters (default ../shared).
 """
 
+import hashlib
 import http.client
 import json
 import os
@@ -656,6 +657,31 @@ def api_tokens():
 
 
 @test
+def token_idle_and_absolute_expiry():
+    w = world()
+    email, _ = sign_up(w.anon, "expiry")
+    idle, absolute, fresh = (sign_in(w.anon, email) for _ in range(3))
+    for t in (idle, absolute, fresh):
+        expect(w.d.client(t).get("/api/v1/me"), 200)
+    digest = lambda t: hashlib.sha256(t.encode()).digest()
+    con = sqlite3.connect(w.d.db, timeout=10)
+    try:
+        row = con.execute("SELECT expires_at - created_at, idle_seconds FROM tokens "
+                          "WHERE hash = ?", (digest(fresh),)).fetchone()
+        eq(row, (30 * 86400, 7 * 86400), "session lifetime and idle limit")
+        con.execute("UPDATE tokens SET last_used_at = last_used_at - idle_seconds - 1 "
+                    "WHERE hash = ?", (digest(idle),))
+        con.execute("UPDATE tokens SET expires_at = CAST(strftime('%s', 'now') AS INTEGER) - 1"
+                    " WHERE hash = ?", (digest(absolute),))
+        con.commit()
+    finally:
+        con.close()
+    expect(w.d.client(idle).get("/api/v1/me"), 401, "invalid_token", what="idle session")
+    expect(w.d.client(absolute).get("/api/v1/me"), 401, "invalid_token", what="expired")
+    expect(w.d.client(fresh).get("/api/v1/me"), 200)
+
+
+@test
 def password_hashes_are_argon2id_phc():
     w = world()
     con = sqlite3.connect(w.d.db)
@@ -954,6 +980,185 @@ def two_clients_one_version():
     r = expect(own.get("/api/v1/designs/%s/steps" % did), 200)
     eq(len(r.json["steps"]), 1, "no step lost or added")
     eq(r.json["version"], 6, "five changes")
+    # Committing candidates: one wins, one 409, exactly one step added.
+    r = expect(ed.post("/api/v1/designs/%s/candidates" % did,
+                       {"motor": "thigh-joint", "count": 4}), 200)
+    picks = [c["index"] for c in r.json["candidates"] if c["valid"]][:2]
+    check(len(picks) == 2, "two valid candidates needed")
+    results = [None, None]
+    barrier = threading.Barrier(2)
+
+    def commit(i, c):
+        barrier.wait()
+        results[i] = c.post("/api/v1/designs/%s/steps" % did, {"version": 6, "candidate": picks[i]})
+
+    ts = [threading.Thread(target=commit, args=(0, ed)),
+          threading.Thread(target=commit, args=(1, own))]
+    for t in ts:
+        t.start()
+    for t in ts:
+        t.join()
+    eq(sorted(r.status for r in results), [201, 409], "commit statuses")
+    winner = [r for r in results if r.status == 201][0].json["design"]
+    loser = [r for r in results if r.status == 409][0]
+    eq(loser.json["design"]["step"], winner["step"], "the loser sees the winner's step")
+    r = expect(own.get("/api/v1/designs/%s/steps" % did), 200)
+    eq(len(r.json["steps"]), 2, "exactly one step added")
+    eq(r.json["current"], winner["step"], "current step")
+
+
+def first_valid(cands, skip=0):
+    valid = [c["index"] for c in cands if c["valid"]]
+    check(len(valid) > skip, "not enough valid candidates: %r" % cands)
+    return valid[skip]
+
+
+@test
+def design_session_search_commit_undo_branch():
+    w = world()
+    ed = w.c["editor"]
+    r = expect(ed.post("/api/v1/projects/%s/designs" % w.project,
+                       {"name": "session", "assembly": satyr()}), 201)
+    did = r.json["design"]["id"]
+    base = "/api/v1/designs/" + did
+    chain = [r.json["design"]["step"]]
+    design = r.json["design"]
+    while design["motors_remaining"]:
+        motor = design["motors_remaining"][0]
+        r = expect(ed.post(base + "/candidates", {"motor": motor, "count": 4, "seed": 7}), 200,
+                   what="search " + motor)
+        eq(r.json["step"], design["step"], "search step")
+        for c in r.json["candidates"]:
+            for k in ("motor", "a", "b", "qa", "qb", "length", "marker_rms", "sigma_min_min",
+                      "index", "valid"):
+                check(k in c, "candidate lacks " + k)
+        pick = first_valid(r.json["candidates"])
+        r = expect(ed.post(base + "/steps", {"version": design["version"], "candidate": pick}),
+                   201, what="commit " + motor)
+        new = r.json["design"]
+        eq(new["version"], design["version"] + 1, "version after commit")
+        eq(len(new["motors_remaining"]), len(design["motors_remaining"]) - 1, "motors left")
+        check(motor not in new["motors_remaining"], "replaced motor still there")
+        eq(new["step_kind"], "candidate", "step kind")
+        chain.append(new["step"])
+        design = new
+    eq(len(chain), 4, "three commits")
+    eq([m["id"] for m in design["assembly"]["motors"]], ["driver"], "only the driver is left")
+    check("target" in design["assembly"], "the target is carried along")
+    expect(ed.post(base + "/candidates", {"motor": "thigh-joint"}), 422, "design_finished",
+           "motor")
+    r = expect(ed.get(base + "/motion"), 200)
+    check(r.json["valid"], "the finished mechanism moves validly")
+    # The steps form a chain.
+    steps = {s["id"]: s for s in expect(ed.get(base + "/steps"), 200).json["steps"]}
+    for parent, child in zip(chain, chain[1:]):
+        eq(steps[child]["parent"], parent, "parent of step %s" % child)
+    done_summary = steps[chain[3]]["summary"]
+    # Undo: back to the step with one motor left.
+    r = expect(ed.post(base + "/checkout", {"version": design["version"], "step": chain[2]}),
+               200)
+    design = r.json["design"]
+    eq(len(design["motors_remaining"]), 1, "undo brings the motor back")
+    # A commit there needs a search on that step (the one made there still counts).
+    motor = design["motors_remaining"][0]
+    r = expect(ed.post(base + "/candidates", {"motor": motor, "count": 6, "seed": 7}), 200)
+    other = first_valid(r.json["candidates"], 1) if sum(
+        c["valid"] for c in r.json["candidates"]) > 1 else first_valid(r.json["candidates"])
+    r = expect(ed.post(base + "/steps", {"version": design["version"], "candidate": other}),
+               201, what="branch")
+    branch = r.json["design"]["step"]
+    steps = {s["id"]: s for s in expect(ed.get(base + "/steps"), 200).json["steps"]}
+    eq(len(steps), 5, "the branch adds a step, nothing is overwritten")
+    eq(steps[branch]["parent"], chain[2], "branch parent")
+    eq(steps[chain[3]]["summary"], done_summary, "old step unchanged")
+    eq(sorted(s["id"] for s in steps.values() if s["parent"] == chain[2]),
+       sorted([chain[3], branch]), "two children")
+    # Redo onto the old branch, then export.
+    v = r.json["design"]["version"]
+    r = expect(ed.post(base + "/checkout", {"version": v, "step": chain[3]}), 200)
+    eq(r.json["design"]["step"], chain[3], "redo")
+    r = expect(ed.get(base + "/export?format=json"), 200)
+    eq(r.json, design_assembly(ed, did), "export of the current step")
+    eq([m["id"] for m in r.json["motors"]], ["driver"], "exported mechanism")
+    r = expect(ed.get(base + "/export?format=json&step=" + chain[0]), 200)
+    eq(len(r.json["motors"]), 4, "export of the input step")
+
+
+def design_assembly(c, did):
+    return c.get("/api/v1/designs/" + did).json["design"]["assembly"]
+
+
+@test
+def commit_errors():
+    w = world()
+    ed = w.c["editor"]
+    r = expect(ed.post("/api/v1/projects/%s/designs" % w.project,
+                       {"name": "commit errors", "assembly": satyr()}), 201)
+    did, v = r.json["design"]["id"], r.json["design"]["version"]
+    base = "/api/v1/designs/" + did
+    expect(ed.post(base + "/steps", {"version": v, "candidate": 0}), 409, "no_search",
+           "candidate")
+    expect(ed.post(base + "/candidates", {"motor": "knee"}), 422, "invalid_field", "motor")
+    expect(ed.post(base + "/candidates", {"motor": "driver"}), 422, "invalid_field", "motor")
+    expect(ed.post(base + "/candidates", {"motor": "thigh-joint", "a": "foot"}), 422,
+           "invalid_field", "b")
+    expect(ed.post(base + "/candidates", {"motor": "thigh-joint", "a": "foot", "b": "nope"}),
+           422, "invalid_field", "b")
+    expect(ed.post(base + "/candidates", {"motor": "thigh-joint", "count": 0}), 422,
+           "invalid_field", "count")
+    expect(ed.post(base + "/candidates", {"motor": "thigh-joint", "count": "3"}), 400,
+           "wrong_type", "count")
+    expect(ed.post(base + "/candidates", {}), 400, "missing_field", "motor")
+    r = expect(ed.post(base + "/candidates", {"motor": "thigh-joint", "a": "foot",
+                                              "b": "crank", "count": 2}), 200)
+    check(all(c["a"] == "foot" and c["b"] == "crank" for c in r.json["candidates"]),
+          "pair search returned other pairs")
+    n = len(r.json["candidates"])
+    expect(ed.post(base + "/steps", {"version": v, "candidate": n}), 422, "invalid_field",
+           "candidate")
+    expect(ed.post(base + "/steps", {"version": v}), 400, "missing_field", "candidate")
+    expect(ed.post(base + "/steps", {"version": v, "candidate": 0,
+                                     "auxiliary": {}}), 400, "conflicting_fields")
+    expect(ed.post(base + "/steps", {"candidate": 0}), 428, "version_required", "version")
+    r = expect(ed.post(base + "/steps", {"version": v + 5, "candidate": 0}), 409,
+               "stale_version")
+    eq(r.json["design"]["version"], v, "current design in the 409")
+    aux = {"a": "body", "qa": [0, 40], "b": "thigh", "qb": [50, 0]}
+    expect(ed.post(base + "/steps", {"version": v, "auxiliary": dict(aux, qa=[0])}), 422,
+           "invalid_field", "auxiliary.qa")
+    expect(ed.post(base + "/steps", {"version": v, "auxiliary": dict(aux, a="nope")}), 422,
+           "invalid_field", "auxiliary.a")
+    expect(ed.post(base + "/steps", {"version": v, "auxiliary": dict(aux, color=1)}), 400,
+           "unknown_field", "auxiliary.color")
+    expect(ed.post(base + "/steps", {"version": v, "auxiliary": {"a": "body"}}), 400,
+           "missing_field", "auxiliary.qa")
+    r = expect(ed.post(base + "/steps", {"version": v, "auxiliary": aux}), 201)
+    eq(r.json["design"]["step_kind"], "auxiliary", "auxiliary step")
+    eq(len(r.json["design"]["assembly"]["components"]), 7, "two links added")
+    expect(w.c["viewer"].post(base + "/candidates", {"motor": "thigh-joint"}), 403, "forbidden")
+
+
+@test
+def candidate_search_rate_limit():
+    w = world()
+    email, _ = sign_up(w.anon, "searcher")
+    c = w.d.client(sign_in(w.anon, email))
+    team = expect(c.post("/api/v1/teams", {"name": "s"}), 201).json["team"]["id"]
+    proj = expect(c.post("/api/v1/teams/%s/projects" % team, {"name": "s"}),
+                  201).json["project"]["id"]
+    did = expect(c.post("/api/v1/projects/%s/designs" % proj, {"name": "s", "assembly": satyr()}),
+                 201).json["design"]["id"]
+    body = {"motor": "thigh-joint", "a": "foot", "b": "crank", "count": 1}
+    statuses = []
+    for _ in range(40):
+        r = c.post("/api/v1/designs/%s/candidates" % did, body)
+        statuses.append(r.status)
+        if r.status == 429:
+            check(int(r.headers.get("retry-after", "0")) > 0, "Retry-After")
+            eq(r.code, "rate_limited", "code")
+            break
+    check(429 in statuses, "no 429 after %d searches" % len(statuses))
+    check(statuses.count(200) >= 20, "limited too early: %r" % statuses)
 
 
 # ---------------------------------------------------------------------------------------

@@ -1,0 +1,34 @@
+/*
+ * Service endpoints: the health check, Prometheus metrics and the OpenAPI document.
+ */
+#include <stdlib.h>
+
+#include "http/handlers.h"
+#include "store/store.h"
+
+int http_h_healthz(struct http_request *rq)
+{
+    int v = store_schema_version();
+    if (v < 0)
+        return http_error(rq, 503, "unavailable", "the database is not available");
+    return http_json(rq, 200,
+                     json_pack("{s:s, s:i}", "status", "ok", "schema_version", v));
+}
+
+int http_h_metrics(struct http_request *rq)
+{
+    size_t len = 0;
+    char *text = http_metrics_text(&len);
+    if (!text)
+        return http_internal(rq, "metrics");
+    rq->status = 200;
+    rq->resp_text = text;
+    rq->resp_len = len;
+    rq->content_type = "text/plain; version=0.0.4; charset=utf-8";
+    return 200;
+}
+
+int http_h_openapi(struct http_request *rq)
+{
+    return http_json(rq, 200, http_openapi());
+}

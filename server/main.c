@@ -1,0 +1,369 @@
+/*
+ * linkaged, the Linkage Studio design service: configuration from flags and environment,
+ * wiring of the store, the HTTP server and the job pool, and signal handling.
+ *
+ * DESIGN: a library may start threads before main() runs (OpenBLAS does, from a
+ * constructor), and those have every signal unblocked, so sigwait() in the main thread
+ * cannot be relied on. Instead SIGTERM, SIGINT and SIGHUP get a handler that records the
+ * signal and posts a semaphore (async-signal-safe), whichever thread runs it; the main
+ * thread waits on the semaphore. The signals are blocked while our own threads start,
+ * so they inherit the mask and never run the handler. On SIGTERM/SIGINT the main thread
+ * stops the HTTP server (no new connections, requests in flight finish within the grace
+ * period), stops the job pool, and closes the database after a final checkpoint.
+ */
+#include <errno.h>
+#include <jansson.h>
+#include <limits.h>
+#include <semaphore.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "http/http.h"
+#include "jobs/job.h"
+#include "store/store.h"
+
+struct config {
+    const char *bind;
+    long port;
+    const char *db;
+    const char *web;
+    const char *migrations;
+    long workers;
+    long threads;
+    long max_connections;
+    long per_ip;
+    long timeout;
+    long grace;
+    int log_level;
+};
+
+static const char usage[] =
+    "usage: linkaged [options]\n"
+    "\n"
+    "The Linkage Studio design service: an HTTP/JSON API over SQLite.\n"
+    "Each option can also be set by the environment variable shown; the flag wins.\n"
+    "\n"
+    "  --bind ADDR            address to listen on (LINKAGED_BIND, default 127.0.0.1)\n"
+    "  --port N               TCP port, 0 picks a free one (LINKAGED_PORT, default "
+    "8080)\n"
+    "  --db FILE              SQLite database, created with its directories\n"
+    "                         (LINKAGED_DB, default var/linkage.db)\n"
+    "  --web DIR              static files of the front end (LINKAGED_WEB, default web)\n"
+    "  --migrations DIR       schema migrations NNNN_name.sql\n"
+    "                         (LINKAGED_MIGRATIONS, default migrations)\n"
+    "  --workers N            optimization worker threads (LINKAGED_WORKERS,\n"
+    "                         default: the number of cores)\n"
+    "  --threads N            HTTP threads (LINKAGED_THREADS, default 4 per core, "
+    "4..16)\n"
+    "  --max-connections N    open connections in all (LINKAGED_MAX_CONNECTIONS, 512)\n"
+    "  --per-ip-connections N open connections per client address\n"
+    "                         (LINKAGED_PER_IP_CONNECTIONS, 64)\n"
+    "  --timeout S            idle connection timeout, seconds (LINKAGED_TIMEOUT, 30)\n"
+    "  --shutdown-grace S     time requests in flight get at shutdown, seconds\n"
+    "                         (LINKAGED_SHUTDOWN_GRACE, 10)\n"
+    "  --log-level L          error, warn, info or debug (LINKAGED_LOG_LEVEL, info)\n"
+    "  --self-test            check built-in invariants (SHA-256, routes) and exit\n"
+    "  --help                 this text\n"
+    "\n"
+    "On start it prints one line \"listening on http://ADDR:PORT\" to stdout; logs are\n"
+    "JSON lines on stderr. SIGTERM or SIGINT stop it gracefully.\n";
+
+static int fail(const char *fmt, const char *arg)
+{
+    fprintf(stderr, "linkaged: ");
+    fprintf(stderr, fmt, arg);
+    fprintf(stderr, "\n");
+    return 2;
+}
+
+static int parse_long(const char *s, long lo, long hi, long *out)
+{
+    char *end;
+    errno = 0;
+    long v = strtol(s, &end, 10);
+    if (errno || end == s || *end || v < lo || v > hi)
+        return -1;
+    *out = v;
+    return 0;
+}
+
+struct option {
+    const char *flag, *env;
+    int is_num;
+    long lo, hi;
+    const char **str;
+    long *num;
+};
+
+/* Apply the value `v` of option `o` (named `src` in messages). 0, or 2 after a message.
+ */
+static int apply(const struct option *o, const char *v, const char *src)
+{
+    if (!o->is_num) {
+        if (!*v)
+            return fail("%s: empty value", src);
+        *o->str = v;
+        return 0;
+    }
+    if (parse_long(v, o->lo, o->hi, o->num) != 0) {
+        fprintf(stderr, "linkaged: %s: '%s' is not a number between %ld and %ld\n", src,
+                v, o->lo, o->hi);
+        return 2;
+    }
+    return 0;
+}
+
+static sem_t stop_sem;
+static volatile sig_atomic_t last_signal;
+
+static void on_signal(int sig)
+{
+    last_signal = sig;
+    sem_post(&stop_sem);
+}
+
+static void store_log_bridge(enum store_log_level level, const char *msg)
+{
+    http_log((int)level, "%s", msg);
+}
+
+/* ------------------------------------------------------------------------------------ */
+/* Self-test                                                                            */
+/* ------------------------------------------------------------------------------------ */
+
+static int check_sha(const char *in, size_t len, const char *hex)
+{
+    uint8_t h[32];
+    char out[65];
+    store_sha256(in, len, h);
+    for (int i = 0; i < 32; i++)
+        snprintf(out + 2 * i, 3, "%02x", h[i]);
+    if (strcmp(out, hex) == 0)
+        return 0;
+    fprintf(stderr, "self-test: sha256 of %zu bytes: got %s, want %s\n", len, out, hex);
+    return 1;
+}
+
+static int self_test(void)
+{
+    int failed = 0;
+    failed += check_sha(
+        "", 0, "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
+    failed += check_sha(
+        "abc", 3, "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+    const char *m448 = "abcdbcdecdefdefgefghfghighijhijkijkljklmklmnlmnomnopnopq";
+    failed +=
+        check_sha(m448, strlen(m448),
+                  "248d6a61d20638b8e5c026930c3e6039a33ce45964ff2167f6ecedd419db06c1");
+    char *mil = malloc(1000000);
+    if (mil) {
+        memset(mil, 'a', 1000000);
+        failed +=
+            check_sha(mil, 1000000,
+                      "cdc76e5c9914fb9281a1c7e284d73e67f1809a48a497200e046d39ccc7112cd0");
+        free(mil);
+    }
+    /* 55 and 56 bytes straddle the one-block padding limit. */
+    char b55[56], b56[57];
+    memset(b55, 'a', 55);
+    memset(b56, 'a', 56);
+    failed += check_sha(
+        b55, 55, "9f4390f8d30c2dd92ec9f095b65e2b9ae9b0a925a5258e241c9f1e910f734318");
+    failed += check_sha(
+        b56, 56, "b35439a4ac6f0948b6d6f9e3c6af0f5f590ce20f1bde7090ef7970686ec6738a");
+
+    char err[256];
+    if (http_routes_check(err, sizeof err) != 0) {
+        fprintf(stderr, "self-test: %s\n", err);
+        failed++;
+    }
+    const char *deep = "{\"a\":[[\"]]]]\\\"\"]]}";
+    if (http_json_depth(deep, strlen(deep), 100) != 3) {
+        fprintf(stderr, "self-test: json depth: strings are not skipped\n");
+        failed++;
+    }
+    json_t *doc = http_openapi();
+    if (!doc || json_object_size(json_object_get(doc, "paths")) == 0) {
+        fprintf(stderr, "self-test: the OpenAPI document is empty\n");
+        failed++;
+    }
+    json_decref(doc);
+    printf("self-test: %s\n", failed ? "FAILED" : "ok");
+    return failed ? 1 : 0;
+}
+
+/* ------------------------------------------------------------------------------------ */
+/* Main                                                                                 */
+/* ------------------------------------------------------------------------------------ */
+
+int main(int argc, char **argv)
+{
+    long cores = sysconf(_SC_NPROCESSORS_ONLN);
+    if (cores < 1)
+        cores = 1;
+    const char *log_level = "info";
+    struct config cfg = {
+        .bind = "127.0.0.1",
+        .port = 8080,
+        .db = "var/linkage.db",
+        .web = "web",
+        .migrations = "migrations",
+        .workers = cores,
+        .threads = cores * 4 < 4    ? 4
+                   : cores * 4 > 16 ? 16
+                                    : cores * 4,
+        .max_connections = 512,
+        .per_ip = 64,
+        .timeout = 30,
+        .grace = 10,
+    };
+    const struct option opts[] = {
+        {"--bind", "LINKAGED_BIND", 0, 0, 0, &cfg.bind, NULL},
+        {"--port", "LINKAGED_PORT", 1, 0, 65535, NULL, &cfg.port},
+        {"--db", "LINKAGED_DB", 0, 0, 0, &cfg.db, NULL},
+        {"--web", "LINKAGED_WEB", 0, 0, 0, &cfg.web, NULL},
+        {"--migrations", "LINKAGED_MIGRATIONS", 0, 0, 0, &cfg.migrations, NULL},
+        {"--workers", "LINKAGED_WORKERS", 1, 1, 256, NULL, &cfg.workers},
+        {"--threads", "LINKAGED_THREADS", 1, 1, 256, NULL, &cfg.threads},
+        {"--max-connections", "LINKAGED_MAX_CONNECTIONS", 1, 1, 100000, NULL,
+         &cfg.max_connections},
+        {"--per-ip-connections", "LINKAGED_PER_IP_CONNECTIONS", 1, 1, 100000, NULL,
+         &cfg.per_ip},
+        {"--timeout", "LINKAGED_TIMEOUT", 1, 1, 3600, NULL, &cfg.timeout},
+        {"--shutdown-grace", "LINKAGED_SHUTDOWN_GRACE", 1, 0, 3600, NULL, &cfg.grace},
+        {"--log-level", "LINKAGED_LOG_LEVEL", 0, 0, 0, &log_level, NULL},
+    };
+    const int n_opts = (int)(sizeof opts / sizeof opts[0]);
+
+    for (int i = 0; i < n_opts; i++) {
+        const char *v = getenv(opts[i].env);
+        if (v && apply(&opts[i], v, opts[i].env) != 0)
+            return 2;
+    }
+    int want_self_test = 0;
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i];
+        if (strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) {
+            fputs(usage, stdout);
+            return 0;
+        }
+        if (strcmp(a, "--self-test") == 0) {
+            want_self_test = 1;
+            continue;
+        }
+        int matched = 0;
+        for (int k = 0; k < n_opts && !matched; k++) {
+            size_t fl = strlen(opts[k].flag);
+            const char *v = NULL;
+            if (strcmp(a, opts[k].flag) == 0) {
+                if (i + 1 >= argc)
+                    return fail("%s needs a value", opts[k].flag);
+                v = argv[++i];
+            } else if (strncmp(a, opts[k].flag, fl) == 0 && a[fl] == '=') {
+                v = a + fl + 1;
+            } else {
+                continue;
+            }
+            matched = 1;
+            if (apply(&opts[k], v, opts[k].flag) != 0)
+                return 2;
+        }
+        if (!matched) {
+            fprintf(stderr, "linkaged: unknown option '%s' (see --help)\n", a);
+            return 2;
+        }
+    }
+    cfg.log_level = http_log_parse_level(log_level);
+    if (cfg.log_level < 0)
+        return fail("--log-level: '%s' is not error, warn, info or debug", log_level);
+    http_log_set_level(cfg.log_level);
+    json_object_seed(0);
+    if (want_self_test)
+        return self_test();
+    store_set_logger(store_log_bridge);
+
+    char err[512];
+    if (http_routes_check(err, sizeof err) != 0)
+        return fail("route table: %s", err);
+
+    /* Our threads start with the signals blocked; the handler runs elsewhere. */
+    sigset_t sigs;
+    sigemptyset(&sigs);
+    sigaddset(&sigs, SIGTERM);
+    sigaddset(&sigs, SIGINT);
+    sigaddset(&sigs, SIGHUP);
+    sem_init(&stop_sem, 0, 0);
+    struct sigaction sa;
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = on_signal;
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGTERM, &sa, NULL);
+    sigaction(SIGINT, &sa, NULL);
+    sigaction(SIGHUP, &sa, NULL);
+    pthread_sigmask(SIG_BLOCK, &sigs, NULL);
+    signal(SIGPIPE, SIG_IGN);
+
+    if (store_open(cfg.db, cfg.migrations, err, sizeof err) != 0)
+        return fail("%s", err);
+    http_log(HTTP_LOG_INFO, "database %s at schema version %d", cfg.db,
+             store_schema_version());
+    if (http_auth_init(2) != 0) {
+        store_close();
+        return fail("%s", "cannot initialise password hashing");
+    }
+    if (http_static_init(cfg.web) != 0)
+        http_log(HTTP_LOG_WARN, "web directory %s not found: serving the API only",
+                 cfg.web);
+
+    struct http_config hc = {
+        .bind = cfg.bind,
+        .port = (int)cfg.port,
+        .web_dir = cfg.web,
+        .threads = (int)cfg.threads,
+        .connection_limit = (int)cfg.max_connections,
+        .per_ip_limit = (int)cfg.per_ip,
+        .timeout_s = (int)cfg.timeout,
+    };
+    int port = 0;
+    struct http_server *srv = http_server_start(&hc, &port, err, sizeof err);
+    if (!srv) {
+        http_auth_release();
+        store_close();
+        return fail("%s", err);
+    }
+    struct job_config jc = {.workers = (int)cfg.workers};
+    struct job_pool *pool = job_pool_start(&jc);
+    if (strchr(cfg.bind, ':'))
+        printf("listening on http://[%s]:%d\n", cfg.bind, port);
+    else
+        printf("listening on http://%s:%d\n", cfg.bind, port);
+    fflush(stdout);
+    http_log(HTTP_LOG_INFO, "listening on %s:%d with %ld HTTP threads, %ld workers",
+             cfg.bind, port, cfg.threads, cfg.workers);
+
+    pthread_sigmask(SIG_UNBLOCK, &sigs, NULL);
+    int sig = 0;
+    for (;;) {
+        if (sem_wait(&stop_sem) != 0)
+            continue; /* EINTR */
+        sig = last_signal;
+        if (sig == SIGHUP) {
+            http_log(HTTP_LOG_INFO, "SIGHUP ignored (nothing to reload)");
+            continue;
+        }
+        break;
+    }
+    http_log(HTTP_LOG_INFO, "%s: stopping", sig == SIGINT ? "SIGINT" : "SIGTERM");
+    http_server_stop(srv, (int)cfg.grace * 1000);
+    job_pool_stop(pool);
+    http_designs_release();
+    http_static_release();
+    http_auth_release();
+    store_close();
+    http_log(HTTP_LOG_INFO, "stopped");
+    sem_destroy(&stop_sem);
+    return 0;
+}

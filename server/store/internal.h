@@ -1,0 +1,34 @@
+/*
+ * Declarations shared by the store's source files; not for other layers.
+ */
+#ifndef LK_STORE_INTERNAL_H
+#define LK_STORE_INTERNAL_H
+
+#include <sqlite3.h>
+#include <stdint.h>
+
+#include "store/store.h"
+
+/* Log a formatted line through the store's logger. */
+void store__log(enum store_log_level level, const char *fmt, ...)
+    __attribute__((format(printf, 2, 3)));
+
+/* Log SQLite's message for `rc` on `db` with `what`; returns STORE_ERROR. */
+int store__fail(sqlite3 *db, int rc, const char *what);
+
+/* sqlite3_prepare_v2, logging failures. STORE_OK or STORE_ERROR. */
+int store__prepare(sqlite3 *db, const char *sql, sqlite3_stmt **st);
+
+/* BEGIN IMMEDIATE / COMMIT (rolls back on failure) / ROLLBACK if a transaction is open.
+ */
+int store__begin(sqlite3 *db);
+int store__commit(sqlite3 *db);
+void store__rollback(sqlite3 *db);
+
+/* Column text copied into `dst` (size `n`, truncated) or strdup'ed (caller frees). */
+void store__copy_column(sqlite3_stmt *st, int col, char *dst, size_t n);
+char *store__dup_column(sqlite3_stmt *st, int col);
+
+int64_t store__now(void);
+
+#endif

@@ -1,0 +1,267 @@
+/*
+ * The SQLite store of linkaged: opening the database, the migration runner, the WAL
+ * checkpoint thread, and the queries of each area (accounts, teams and projects,
+ * designs). Nothing here knows HTTP; functions take and fill plain structs.
+ *
+ * Connections: every thread that calls into the store gets a connection of its own,
+ * opened on first use (WAL, foreign keys on, busy timeout, synchronous=FULL,
+ * wal_autocheckpoint=0) and closed when the thread exits. A separate checkpoint thread
+ * runs passive WAL checkpoints, so request threads never stall behind one.
+ *
+ * Errors: functions return STORE_OK, a positive outcome code (STORE_NOTFOUND,
+ * STORE_CONFLICT...) or STORE_ERROR for a database failure, which has been logged with
+ * its SQLite message (never returned to clients).
+ *
+ * Thread-safety: every function is safe from any thread after store_open().
+ */
+#ifndef LK_STORE_H
+#define LK_STORE_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+struct sqlite3;
+
+enum store_status {
+    STORE_OK = 0,
+    STORE_NOTFOUND = 1, /* no such row, or the caller may not see it */
+    STORE_CONFLICT = 2, /* unique key, stale version, last owner... (see each function) */
+    STORE_FORBIDDEN = 3,
+    STORE_ERROR = -1,
+};
+
+enum store_log_level { STORE_LOG_ERROR, STORE_LOG_WARN, STORE_LOG_INFO, STORE_LOG_DEBUG };
+
+/* Where the store's log lines go (default: stderr); `msg` is one line without '\n'. */
+void store_set_logger(void (*fn)(enum store_log_level level, const char *msg));
+
+/* ------------------------------------------------------------------------------------ */
+/* Database                                                                             */
+/* ------------------------------------------------------------------------------------ */
+
+/*
+ * Open (creating it and its parent directories) the database at `path`, apply the
+ * pending migrations found in `migrations_dir` in one transaction, and start the
+ * checkpoint thread. Returns 0 or -1 with a message in `err`.
+ */
+int store_open(const char *path, const char *migrations_dir, char *err, size_t errn);
+
+/* Stop the checkpoint thread, run a final TRUNCATE checkpoint and close. */
+void store_close(void);
+
+/* The calling thread's connection (opened on first use), or NULL on failure. */
+struct sqlite3 *store_db(void);
+
+/* The highest applied migration version, or -1. */
+int store_schema_version(void);
+
+/*
+ * Apply migrations: the files NNNN_name.sql (or NNNN-name.sql) of `dir`, in order of
+ * NNNN, those not yet recorded in schema_migrations, in one transaction. A database
+ * that records a version the directory lacks is refused (it is newer than this build).
+ * Returns 0 or -1 with `err` set.
+ */
+int store_migrate(struct sqlite3 *db, const char *dir, char *err, size_t errn);
+
+/* Job statistics for /metrics: queued and running counts (0 when unknown). */
+void store_job_counts(int64_t *queued, int64_t *running);
+
+/* SHA-256 (sha256.c). */
+void store_sha256(const void *data, size_t len, uint8_t out[32]);
+
+/* `n` bytes from getrandom(). 0 or -1. */
+int store_random(void *buf, size_t n);
+
+/* ------------------------------------------------------------------------------------ */
+/* Accounts (store_accounts.c)                                                          */
+/* ------------------------------------------------------------------------------------ */
+
+#define STORE_EMAIL_MAX 254
+#define STORE_NAME_MAX  200
+#define STORE_PHC_MAX   160
+
+struct store_user {
+    int64_t id;
+    char email[STORE_EMAIL_MAX + 1];
+    char name[STORE_NAME_MAX + 1];
+    int64_t created_at;
+};
+
+/* Create a user. STORE_CONFLICT when the email is taken. */
+int store_user_create(const char *email, const char *name, const char *phc,
+                      struct store_user *out);
+/* Look a user up by email (case-insensitive), with the PHC string when `phc` != NULL. */
+int store_user_by_email(const char *email, struct store_user *out, char *phc,
+                        size_t phcn);
+int store_user_get(int64_t id, struct store_user *out);
+
+enum store_token_kind { STORE_TOKEN_SESSION = 1, STORE_TOKEN_API = 2 };
+
+struct store_token {
+    int64_t id;
+    int64_t user_id;
+    enum store_token_kind kind;
+    char name[STORE_NAME_MAX + 1];
+    int64_t created_at, last_used_at, expires_at, idle_seconds;
+};
+
+/* Record a token by its SHA-256 `hash`. Fills `out`. */
+int store_token_create(int64_t user, enum store_token_kind kind, const char *name,
+                       const uint8_t hash[32], int64_t now, int64_t expires_at,
+                       int64_t idle_seconds, struct store_token *out);
+
+/*
+ * The live token with `hash` at time `now` (not revoked, before its absolute and idle
+ * expiry). Refreshes last_used_at when it is older than `touch_s` seconds.
+ */
+int store_token_lookup(const uint8_t hash[32], int64_t now, int64_t touch_s,
+                       struct store_token *out);
+
+/* Revoke token `id` of `user` (only a `kind` one when kind != 0). STORE_NOTFOUND. */
+int store_token_revoke(int64_t user, int64_t id, int kind, int64_t now);
+
+/* Call `fn` for each live API token of `user`, newest first. */
+int store_token_list(int64_t user, int64_t now,
+                     int (*fn)(void *ctx, const struct store_token *t), void *ctx);
+
+/* ------------------------------------------------------------------------------------ */
+/* Teams and projects (store_teams.c)                                                   */
+/* ------------------------------------------------------------------------------------ */
+
+enum store_role {
+    STORE_ROLE_NONE = 0,
+    STORE_VIEWER = 1,
+    STORE_EDITOR = 2,
+    STORE_OWNER = 3
+};
+
+const char *store_role_name(enum store_role r);
+/* Role from its name, or STORE_ROLE_NONE. */
+enum store_role store_role_parse(const char *s);
+
+struct store_team {
+    int64_t id;
+    char name[STORE_NAME_MAX + 1];
+    int64_t created_at;
+    enum store_role role; /* the caller's */
+};
+
+struct store_member {
+    int64_t user_id;
+    char email[STORE_EMAIL_MAX + 1];
+    char name[STORE_NAME_MAX + 1];
+    enum store_role role;
+    int64_t added_at;
+};
+
+struct store_project {
+    int64_t id, team_id;
+    char name[STORE_NAME_MAX + 1];
+    int64_t created_at, created_by, updated_at;
+    enum store_role role; /* the caller's role in the team */
+};
+
+/* Create a team with `user` as its owner. */
+int store_team_create(int64_t user, const char *name, struct store_team *out);
+/* Team `team` as seen by `user`: STORE_NOTFOUND unless a member. */
+int store_team_get(int64_t team, int64_t user, struct store_team *out);
+int store_team_list(int64_t user, int (*fn)(void *ctx, const struct store_team *t),
+                    void *ctx);
+
+int store_member_list(int64_t team, int (*fn)(void *ctx, const struct store_member *m),
+                      void *ctx);
+/* STORE_NOTFOUND: no user with `email`; STORE_CONFLICT: already a member. */
+int store_member_add(int64_t team, const char *email, enum store_role role,
+                     struct store_member *out);
+/*
+ * Change a member's role (`role` != NONE) or remove the member (`role` == NONE).
+ * STORE_NOTFOUND: not a member; STORE_CONFLICT: it would leave the team without an owner.
+ */
+int store_member_set(int64_t team, int64_t user, enum store_role role,
+                     struct store_member *out);
+
+int store_project_create(int64_t team, int64_t user, const char *name,
+                         struct store_project *out);
+/* Project `project` as seen by `user` (with the user's role): STORE_NOTFOUND unless a
+ * member of its team. */
+int store_project_get(int64_t project, int64_t user, struct store_project *out);
+int store_project_list(int64_t team, int (*fn)(void *ctx, const struct store_project *p),
+                       void *ctx);
+int store_project_rename(int64_t project, const char *name, struct store_project *out);
+int store_project_delete(int64_t project);
+
+/* ------------------------------------------------------------------------------------ */
+/* Designs (store_designs.c)                                                            */
+/* ------------------------------------------------------------------------------------ */
+
+struct store_design {
+    int64_t id, project_id, team_id;
+    char name[STORE_NAME_MAX + 1];
+    int64_t version;
+    int64_t root_step, current_step;
+    int64_t created_at, created_by, updated_at;
+    enum store_role role; /* the caller's */
+};
+
+/* A step; the strings are owned (free with store_step_release()). */
+struct store_step {
+    int64_t id, design_id, parent_id; /* parent 0: the root */
+    char kind[16];
+    char *assembly;         /* linkage-assembly JSON text; NULL when not asked for */
+    char *motors_remaining; /* JSON array text */
+    char *summary;          /* JSON object text */
+    int64_t created_at, created_by;
+};
+
+void store_step_release(struct store_step *s);
+
+/*
+ * Create design `name` in `project` with its root step (kind "input") holding
+ * `assembly` (JSON text) and `motors` (JSON array text).
+ */
+int store_design_create(int64_t project, int64_t user, const char *name,
+                        const char *assembly, const char *motors, const char *summary,
+                        struct store_design *out);
+
+/* Design `design` as seen by `user`: STORE_NOTFOUND unless a member of its team. */
+int store_design_get(int64_t design, int64_t user, struct store_design *out);
+
+int store_design_list(int64_t project, int (*fn)(void *ctx, const struct store_design *d),
+                      void *ctx);
+
+/* Step `step` of `design` (with its assembly when `with_assembly`). STORE_NOTFOUND. */
+int store_step_get(int64_t design, int64_t step, int with_assembly,
+                   struct store_step *out);
+
+/* Call `fn` for every step of `design` in creation order (no assemblies). */
+int store_step_list(int64_t design, int (*fn)(void *ctx, const struct store_step *s),
+                    void *ctx);
+
+/*
+ * Move the design's current step to `step` if its version is still `version`.
+ * STORE_NOTFOUND: no such step in the design; STORE_CONFLICT: stale version. `out`
+ * receives the design's state after the call (the current one on conflict).
+ */
+int store_design_checkout(int64_t design, int64_t version, int64_t step, int64_t user,
+                          struct store_design *out);
+
+/*
+ * Add a step made from the current step `parent` if the design's version is still
+ * `version`, and make it current. STORE_CONFLICT: stale version (out: current state).
+ * For the candidate, auxiliary and optimize steps the lead wires next.
+ */
+int store_step_add(int64_t design, int64_t version, int64_t parent, const char *kind,
+                   const char *assembly, const char *motors, const char *summary,
+                   int64_t user, struct store_design *out, int64_t *step_out);
+
+/*
+ * Record the candidate search made on `step` of `design` (`candidates`: JSON array text),
+ * replacing an earlier one on the same step.
+ */
+int store_search_put(int64_t design, int64_t step, const char *motor,
+                     const char *candidates, int64_t user);
+
+/* The last search on `step`: its candidates' JSON text (caller frees). STORE_NOTFOUND. */
+int store_search_get(int64_t design, int64_t step, char **candidates);
+
+#endif
