@@ -52,6 +52,8 @@ int http_h_job_list(struct http_request *rq);
 int http_h_job_get(struct http_request *rq);
 int http_h_job_events(struct http_request *rq);
 int http_h_job_cancel(struct http_request *rq);
+int http_h_job_pause(struct http_request *rq);
+int http_h_job_resume(struct http_request *rq);
 
 /* Request body shapes (http_routes.c), shared by validation and the OpenAPI document. */
 extern const struct http_schema http_s_signup, http_s_signin, http_s_token_create,

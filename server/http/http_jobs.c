@@ -1,26 +1,82 @@
 /*
- * Optimization jobs over HTTP. Not wired yet: every route answers 501 after the checks
- * that will stay (authentication, the body shape, and for a design its access and role),
- * so that the authorization matrix already holds.
+ * Optimization jobs over HTTP: queue a CMA-ES run of a design's current step, list and
+ * read jobs (members of the job's team only; others get 404), follow progress as
+ * Server-Sent Events, cancel, pause and resume. The runner is server/jobs/job.c.
  *
- * TODO(lead): wire these to server/jobs once include/lk/cmaes.h and the runner land:
- *  - POST /designs/{design}/optimize: editor; validate evals (> 0, capped), seed,
- *    priority, not_before (ISO 8601); insert a jobs row (team, user, design, current
- *    step, state 'queued') and job_pool_wake(); answer 202 {"job":{...}}.
- *  - GET /jobs: jobs of the caller's teams (join members); GET /jobs/{job}: 404 unless a
- *    member of the job's team; {"job":{"id","design","state","progress","result_step"?}}.
- *  - GET /jobs/{job}/events: Server-Sent Events from the persisted progress
- *    (MHD_create_response_from_callback, polling the row or a job_pool notification).
- *  - POST /jobs/{job}/cancel: editor; set cancel_requested, or state 'cancelled' when
- *    still queued.
+ * Server-Sent Events: each response carries the job's current progress as one event
+ * (id: the generation) and ends at once with `retry: 1000`, so the browser's EventSource
+ * reconnects every second sending Last-Event-ID; an unchanged generation gets a comment
+ * only. No request ever holds a server thread while it waits, and a client that goes
+ * away costs nothing. A finished job ends with an `end` event.
  */
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
 #include "http/handlers.h"
+#include "jobs/job.h"
+#include "lk/io.h"
+#include "lk/optimize.h"
 #include "store/store.h"
 
-static int not_yet(struct http_request *rq)
+#define MAX_EVALS 10000000
+
+/* "2026-12-13T22:00:00Z" (or with an offset +HH:MM) to unix time; -1 when malformed. */
+static int64_t parse_iso8601(const char *s)
 {
-    return http_error(rq, 501, "not_implemented",
-                      "optimization jobs are not available yet in this build");
+    struct tm tm;
+    memset(&tm, 0, sizeof tm);
+    char tail[16] = "";
+    int n = sscanf(s, "%4d-%2d-%2dT%2d:%2d:%2d%15s", &tm.tm_year, &tm.tm_mon, &tm.tm_mday,
+                   &tm.tm_hour, &tm.tm_min, &tm.tm_sec, tail);
+    if (n < 6 || tm.tm_mon < 1 || tm.tm_mon > 12 || tm.tm_mday < 1 || tm.tm_mday > 31 ||
+        tm.tm_hour > 23 || tm.tm_min > 59 || tm.tm_sec > 60)
+        return -1;
+    tm.tm_year -= 1900;
+    tm.tm_mon -= 1;
+    int64_t t = (int64_t)timegm(&tm);
+    const char *z = tail;
+    if (*z == '.') /* fractional seconds */
+        for (z++; *z >= '0' && *z <= '9'; z++)
+            ;
+    if (strcmp(z, "Z") == 0 || *z == '\0')
+        return t;
+    int hh, mm;
+    if ((z[0] == '+' || z[0] == '-') && sscanf(z + 1, "%2d:%2d", &hh, &mm) == 2 &&
+        strlen(z) == 6)
+        return t - (z[0] == '+' ? 1 : -1) * (hh * 3600 + mm * 60);
+    return -1;
+}
+
+static json_t *job_json(const struct store_job *j)
+{
+    json_t *o = json_object();
+    json_object_set_new(o, "id", http_id_json(j->id));
+    json_object_set_new(o, "design", http_id_json(j->design_id));
+    json_object_set_new(o, "step", http_id_json(j->step_id));
+    json_object_set_new(o, "team", http_id_json(j->team_id));
+    json_object_set_new(o, "user", http_id_json(j->user_id));
+    json_object_set_new(o, "state", json_string(j->state));
+    json_object_set_new(o, "priority", json_integer(j->priority));
+    json_object_set_new(o, "evals", json_integer(j->evals));
+    json_object_set_new(o, "seed", json_integer(j->seed));
+    json_object_set_new(o, "not_before",
+                        j->not_before ? http_time_json(j->not_before) : json_null());
+    json_t *prog = json_loads(j->progress ? j->progress : "{}", 0, NULL);
+    json_object_set_new(o, "progress", prog ? prog : json_object());
+    if (j->result_step)
+        json_object_set_new(o, "result_step", http_id_json(j->result_step));
+    if (j->error)
+        json_object_set_new(o, "error", json_string(j->error));
+    json_object_set_new(o, "cancel_requested", json_boolean(j->cancel_requested));
+    json_object_set_new(o, "pause_requested", json_boolean(j->pause_requested));
+    json_object_set_new(o, "created_at", http_time_json(j->created_at));
+    json_object_set_new(o, "started_at",
+                        j->started_at ? http_time_json(j->started_at) : json_null());
+    json_object_set_new(o, "finished_at",
+                        j->finished_at ? http_time_json(j->finished_at) : json_null());
+    return o;
 }
 
 int http_h_optimize(struct http_request *rq)
@@ -36,25 +92,179 @@ int http_h_optimize(struct http_request *rq)
         return http_internal(rq, "design get");
     if (d.role < STORE_EDITOR)
         return http_forbidden(rq, "editor");
-    return not_yet(rq);
+    json_int_t evals = json_integer_value(http_body(rq, "evals"));
+    json_int_t seed = json_integer_value(http_body(rq, "seed"));
+    json_t *pr = http_body(rq, "priority"), *nb = http_body(rq, "not_before");
+    json_int_t priority = pr ? json_integer_value(pr) : 0;
+    if (evals < 1 || evals > MAX_EVALS)
+        return http_error_field(rq, 422, "invalid_field", "evals",
+                                "evals must be from 1 to %d", MAX_EVALS);
+    if (seed < 0 || seed > 0x7fffffff)
+        return http_error_field(rq, 422, "invalid_field", "seed",
+                                "seed must be from 0 to 2147483647");
+    if (priority < -100 || priority > 100)
+        return http_error_field(rq, 422, "invalid_field", "priority",
+                                "priority must be from -100 to 100");
+    int64_t not_before = 0;
+    if (nb) {
+        not_before = parse_iso8601(json_string_value(nb));
+        if (not_before < 0)
+            return http_error_field(rq, 422, "invalid_field", "not_before",
+                                    "not_before must be an ISO 8601 time such as "
+                                    "2026-12-14T02:00:00Z");
+    }
+    /* The step must have something to optimize: pins added by topology design. */
+    struct store_step st;
+    rc = store_step_get(d.id, d.current_step, 1, &st);
+    if (rc != STORE_OK)
+        return http_internal(rq, "step get");
+    struct lk_assembly a;
+    struct lk_error err;
+    struct lk_design_space sp;
+    int space = -1;
+    if (st.assembly && lk_io_read_assembly(st.assembly, strlen(st.assembly), &a, &err) == 0) {
+        space = lk_design_space_init(&sp, &a, 0, &err);
+        if (space == 0)
+            lk_design_space_release(&sp);
+        lk_assembly_release(&a);
+    }
+    store_step_release(&st);
+    if (space != 0)
+        return http_error(rq, 409, "nothing_to_optimize",
+                          "the current step has no links added by topology design yet: "
+                          "replace a motor first");
+    struct store_job j;
+    rc = store_job_create(d.team_id, rq->user_id, d.id, d.current_step, priority, not_before,
+                          evals, seed, NULL, &j);
+    if (rc != STORE_OK)
+        return http_internal(rq, "job create");
+    job_wake();
+    char loc[64];
+    snprintf(loc, sizeof loc, "/api/v1/jobs/%lld", (long long)j.id);
+    http_add_header(rq, "Location", loc);
+    json_t *body = json_pack("{s:o}", "job", job_json(&j));
+    store_job_release(&j);
+    return http_json(rq, 202, body);
+}
+
+static int add_job(void *ctx, const struct store_job *j)
+{
+    return json_array_append_new(ctx, job_json(j));
 }
 
 int http_h_job_list(struct http_request *rq)
 {
-    return not_yet(rq);
+    int64_t design = 0;
+    const char *q = http_query(rq, "design");
+    if (q && http_parse_id(q, &design) != 0)
+        return http_error_field(rq, 400, "invalid_query", "design",
+                                "design must be a design id");
+    json_t *arr = json_array();
+    if (store_job_list(rq->user_id, design, add_job, arr) != STORE_OK) {
+        json_decref(arr);
+        return http_internal(rq, "job list");
+    }
+    return http_json(rq, 200, json_pack("{s:o}", "jobs", arr));
+}
+
+/* Load job {job} for the caller: 0, or the 404/500 already answered. */
+static int load_job(struct http_request *rq, struct store_job *j)
+{
+    int64_t id;
+    if (http_param_id(rq, "job", "job", &id) != 0)
+        return rq->status;
+    int rc = store_job_get(id, rq->user_id, 0, j);
+    if (rc == STORE_NOTFOUND)
+        return http_error(rq, 404, "not_found", "job '%lld' not found", (long long)id);
+    if (rc != STORE_OK)
+        return http_internal(rq, "job get");
+    return 0;
 }
 
 int http_h_job_get(struct http_request *rq)
 {
-    return not_yet(rq);
+    struct store_job j;
+    if (load_job(rq, &j) != 0)
+        return rq->status;
+    json_t *body = json_pack("{s:o}", "job", job_json(&j));
+    store_job_release(&j);
+    return http_json(rq, 200, body);
 }
 
 int http_h_job_events(struct http_request *rq)
 {
-    return not_yet(rq);
+    struct store_job j;
+    if (load_job(rq, &j) != 0)
+        return rq->status;
+    const char *last = http_header(rq, "Last-Event-ID");
+    json_t *prog = json_loads(j.progress ? j.progress : "{}", 0, NULL);
+    long long gen = (long long)json_integer_value(json_object_get(prog, "generation"));
+    json_decref(prog);
+    int terminal = strcmp(j.state, "done") == 0 || strcmp(j.state, "failed") == 0 ||
+                   strcmp(j.state, "cancelled") == 0;
+    char id[32];
+    snprintf(id, sizeof id, "%lld", gen);
+    json_t *ev = job_json(&j);
+    char *data = json_dumps(ev, JSON_COMPACT);
+    json_decref(ev);
+    store_job_release(&j);
+    if (!data)
+        return http_internal(rq, "job events");
+    size_t cap = strlen(data) * 2 + 256;
+    char *out = malloc(cap);
+    if (!out) {
+        free(data);
+        return http_internal(rq, "job events");
+    }
+    int n;
+    if (terminal)
+        n = snprintf(out, cap, "retry: 1000\nid: %s\nevent: end\ndata: %s\n\n", id, data);
+    else if (last && strcmp(last, id) == 0)
+        n = snprintf(out, cap, "retry: 1000\n: no new generation\n\n");
+    else
+        n = snprintf(out, cap, "retry: 1000\nid: %s\nevent: progress\ndata: %s\n\n", id, data);
+    free(data);
+    int status = http_text(rq, 200, "text/event-stream", out, (size_t)n);
+    free(out);
+    return status;
+}
+
+static int request(struct http_request *rq, enum store_job_request what)
+{
+    struct store_job j;
+    if (load_job(rq, &j) != 0)
+        return rq->status;
+    int64_t id = j.id;
+    int role = j.role;
+    store_job_release(&j);
+    if (role < STORE_EDITOR)
+        return http_forbidden(rq, "editor");
+    int rc = store_job_request(id, what);
+    if (rc == STORE_CONFLICT)
+        return http_error(rq, 409, "job_finished", "job '%lld' has already finished",
+                          (long long)id);
+    if (rc != STORE_OK)
+        return http_internal(rq, "job request");
+    if (what == STORE_JOB_RESUME)
+        job_wake();
+    if (store_job_get(id, rq->user_id, 0, &j) != STORE_OK)
+        return http_internal(rq, "job get");
+    json_t *body = json_pack("{s:o}", "job", job_json(&j));
+    store_job_release(&j);
+    return http_json(rq, 200, body);
 }
 
 int http_h_job_cancel(struct http_request *rq)
 {
-    return not_yet(rq);
+    return request(rq, STORE_JOB_CANCEL);
+}
+
+int http_h_job_pause(struct http_request *rq)
+{
+    return request(rq, STORE_JOB_PAUSE);
+}
+
+int http_h_job_resume(struct http_request *rq)
+{
+    return request(rq, STORE_JOB_RESUME);
 }

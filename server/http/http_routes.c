@@ -150,19 +150,23 @@ const struct http_route http_routes[] = {
      HTTP_AUTH_USER, &http_s_commit, "Commit a candidate or an auxiliary link (editor)",
      "designs", 201, "403,404,409,422,428"},
 
-    /* Jobs. TODO(lead): the CMA-ES runner (include/lk/cmaes.h, server/jobs). */
+    /* Jobs: server/jobs runs them. */
     {HTTP_POST, "/api/v1/designs/{design}/optimize", http_h_optimize, SMALL,
      HTTP_AUTH_USER, &http_s_optimize,
      "Queue a global optimization of the current step (editor)", "jobs", 202,
-     "403,404,501"},
+     "403,404,409,422"},
     {HTTP_GET, "/api/v1/jobs", http_h_job_list, 0, HTTP_AUTH_USER, NULL,
-     "Jobs of the caller's teams", "jobs", 200, "501"},
+     "Jobs of the caller's teams (?design= to filter)", "jobs", 200, ""},
     {HTTP_GET, "/api/v1/jobs/{job}", http_h_job_get, 0, HTTP_AUTH_USER, NULL, "A job",
-     "jobs", 200, "404,501"},
+     "jobs", 200, "404"},
     {HTTP_GET, "/api/v1/jobs/{job}/events", http_h_job_events, 0, HTTP_AUTH_USER, NULL,
-     "A job's progress as Server-Sent Events", "jobs", 200, "404,501"},
+     "A job's progress as Server-Sent Events", "jobs", 200, "404"},
     {HTTP_POST, "/api/v1/jobs/{job}/cancel", http_h_job_cancel, 0, HTTP_AUTH_USER, NULL,
-     "Cancel a job (editor)", "jobs", 200, "403,404,501"},
+     "Cancel a job (editor)", "jobs", 200, "403,404,409"},
+    {HTTP_POST, "/api/v1/jobs/{job}/pause", http_h_job_pause, 0, HTTP_AUTH_USER, NULL,
+     "Pause a job after its current generation (editor)", "jobs", 200, "403,404,409"},
+    {HTTP_POST, "/api/v1/jobs/{job}/resume", http_h_job_resume, 0, HTTP_AUTH_USER, NULL,
+     "Resume a paused job from its checkpoint (editor)", "jobs", 200, "403,404,409"},
 };
 
 const int http_n_routes = (int)(sizeof http_routes / sizeof http_routes[0]);

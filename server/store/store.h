@@ -264,4 +264,69 @@ int store_search_put(int64_t design, int64_t step, const char *motor,
 /* The last search on `step`: its candidates' JSON text (caller frees). STORE_NOTFOUND. */
 int store_search_get(int64_t design, int64_t step, char **candidates);
 
+/* ------------------------------------------------------------------------------------ */
+/* Jobs (store_jobs.c)                                                                  */
+/* ------------------------------------------------------------------------------------ */
+
+/* A job row; the strings and the checkpoint are owned (store_job_release()). */
+struct store_job {
+    int64_t id, team_id, user_id, design_id, step_id;
+    char state[16];
+    int64_t priority, not_before, evals, seed;
+    char *params, *progress, *error; /* JSON text, JSON text, NULL or text */
+    int64_t lease_token, result_step;
+    int cancel_requested, pause_requested;
+    int64_t created_at, updated_at, started_at, finished_at;
+    void *checkpoint; /* only when asked for */
+    size_t checkpoint_len;
+    int role; /* the caller's role in the job's team (store_job_get with a user) */
+};
+
+void store_job_release(struct store_job *j);
+
+/* Queue a job (state 'queued'). */
+int store_job_create(int64_t team, int64_t user, int64_t design, int64_t step,
+                     int64_t priority, int64_t not_before, int64_t evals, int64_t seed,
+                     const char *params, struct store_job *out);
+
+/* Job `job` as seen by `user` (0: no access check). STORE_NOTFOUND unless a member of
+ * the job's team. The checkpoint blob only when `with_checkpoint`. */
+int store_job_get(int64_t job, int64_t user, int with_checkpoint, struct store_job *out);
+
+/* Jobs of `user`'s teams, newest first (of `design` only when it is not 0). */
+int store_job_list(int64_t user, int64_t design,
+                   int (*fn)(void *ctx, const struct store_job *j), void *ctx);
+
+enum store_job_request { STORE_JOB_CANCEL, STORE_JOB_PAUSE, STORE_JOB_RESUME };
+
+/* Cancel, pause or resume: immediate for a job that is not running, a request that its
+ * worker honours after the current generation otherwise. STORE_CONFLICT: finished. */
+int store_job_request(int64_t job, enum store_job_request what);
+
+/*
+ * The runner: pick the next runnable job (queued, or running with an expired lease;
+ * not_before reached; fair across teams) and take its lease in one transaction.
+ * `*token` is the new fencing token. STORE_NOTFOUND when nothing is runnable.
+ */
+int store_job_pick(int64_t now, const char *owner, int64_t lease_s, int64_t *job,
+                   int64_t *token);
+
+/* Record a generation's progress and checkpoint and extend the lease, fenced by `token`;
+ * reports the cancel and pause requests. STORE_CONFLICT: the lease is lost. */
+int store_job_progress(int64_t job, int64_t token, const char *progress, const void *blob,
+                       size_t n, int64_t now, int64_t lease_s, int *cancel, int *pause);
+
+/*
+ * End a run, fenced by `token`: set `state` ('done', 'failed', 'cancelled', 'paused', or
+ * 'queued' to give the job back), and with `assembly` add the result as an 'optimize'
+ * step under the job's step in the same transaction (it becomes current if the design
+ * still stands on the job's step). STORE_CONFLICT: the lease is lost.
+ */
+int store_job_finish(int64_t job, int64_t token, const char *state, const char *progress,
+                     const char *error, const char *assembly, const char *motors,
+                     const char *summary, int64_t *result_step);
+
+/* Give back every lease `owner` holds (state 'queued'). */
+int store_job_release_leases(const char *owner);
+
 #endif

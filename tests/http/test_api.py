@@ -322,6 +322,16 @@ class World:
     def version(self):
         return self.c["owner"].get("/api/v1/designs/%s" % self.design).json["design"]["version"]
 
+    def job(self):
+        """A job of team T (queued once, on a design with one motor replaced)."""
+        if not getattr(self, "_job", None):
+            ed = self.c["editor"]
+            did = finished_design(ed, self.project, motors=1)
+            r = expect(ed.post("/api/v1/designs/%s/optimize" % did,
+                               {"evals": 200000, "seed": 1, "priority": -5}), 202)
+            self._job = r.json["job"]["id"]
+        return self._job
+
 
 WORLD = []
 
@@ -827,12 +837,16 @@ def matrix_cases(w):
         ("POST", lambda: "/api/v1/designs/%s/steps" % D,
          lambda: {"version": w.version(), "candidate": 0}, edit(later)),
         ("POST", lambda: "/api/v1/designs/%s/optimize" % D,
-         lambda: {"evals": 100, "seed": 1}, edit(later)),
-        ("GET", lambda: "/api/v1/jobs", None, {R: later, E: later, V: later, O: later, A: 401}),
-        ("GET", lambda: "/api/v1/jobs/999999", None,
-         {R: later, E: later, V: later, O: later, A: 401}),
+         lambda: {"evals": 100, "seed": 1}, edit({202, 409})),
+        ("GET", lambda: "/api/v1/jobs", None, {R: 200, E: 200, V: 200, O: 200, A: 401}),
+        ("GET", lambda: "/api/v1/jobs/999999", None, {R: 404, E: 404, V: 404, O: 404, A: 401}),
         ("POST", lambda: "/api/v1/jobs/999999/cancel", None,
-         {R: later, E: later, V: later, O: later, A: 401}),
+         {R: 404, E: 404, V: 404, O: 404, A: 401}),
+        ("GET", lambda: "/api/v1/jobs/%s" % w.job(), None, read),
+        ("GET", lambda: "/api/v1/jobs/%s/events" % w.job(), None, read),
+        ("POST", lambda: "/api/v1/jobs/%s/pause" % w.job(), None, edit({200, 409})),
+        ("POST", lambda: "/api/v1/jobs/%s/resume" % w.job(), None, edit({200, 409})),
+        ("POST", lambda: "/api/v1/jobs/%s/cancel" % w.job(), None, edit({200, 409})),
     ]
     return cases
 
@@ -1435,6 +1449,214 @@ def make_web():
     link = os.path.join(web, "escape")
     if not os.path.exists(link):
         os.symlink(os.path.join(TMP, "outside"), link)
+
+
+# ---------------------------------------------------------------------------------------
+# Optimization jobs
+# ---------------------------------------------------------------------------------------
+
+def finished_design(c, project, motors=3, name="job"):
+    """A satyr design with `motors` motors replaced (the first valid candidate each)."""
+    r = expect(c.post("/api/v1/projects/%s/designs" % project,
+                      {"name": name, "assembly": satyr()}), 201)
+    design = r.json["design"]
+    base = "/api/v1/designs/" + design["id"]
+    for _ in range(motors):
+        motor = design["motors_remaining"][0]
+        r = expect(c.post(base + "/candidates", {"motor": motor, "count": 3, "seed": 1}), 200)
+        pick = first_valid(r.json["candidates"])
+        design = expect(c.post(base + "/steps", {"version": design["version"],
+                                                 "candidate": pick}), 201).json["design"]
+    return design["id"]
+
+
+def wait_job(c, job, states, timeout=90):
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        j = expect(c.get("/api/v1/jobs/%s" % job), 200).json["job"]
+        if j["state"] in states:
+            return j
+        time.sleep(0.2)
+    raise Fail("job %s not in %s after %ss: %r" % (job, states, timeout, j))
+
+
+def result_assembly(c, design, step):
+    r = expect(c.get("/api/v1/designs/%s/export?format=json&step=%s" % (design, step)), 200)
+    return r.json
+
+
+@test
+def job_runs_to_a_result_step():
+    w = world()
+    ed = w.c["editor"]
+    did = finished_design(ed, w.project)
+    base = "/api/v1/designs/" + did
+    before = expect(ed.get(base), 200).json["design"]
+    r = expect(ed.post(base + "/optimize", {"evals": 240, "seed": 3}), 202)
+    job = r.json["job"]
+    eq(job["state"], "queued", "new job state")
+    eq(job["design"], did, "job design")
+    check(r.headers.get("location") == "/api/v1/jobs/" + job["id"], "Location header")
+    j = wait_job(ed, job["id"], {"done", "failed"})
+    eq(j["state"], "done", "job end state (%s)" % j.get("error"))
+    p = j["progress"]
+    for k in ("generation", "evaluations", "best", "marker_rms", "sigma_min_min", "terms"):
+        check(k in p, "progress lacks " + k)
+    check(p["evaluations"] >= 240, "the budget was spent: %r" % p)
+    steps = {s["id"]: s for s in expect(ed.get(base + "/steps"), 200).json["steps"]}
+    res = steps[j["result_step"]]
+    eq(res["kind"], "optimize", "result step kind")
+    eq(res["parent"], before["step"], "result parent is the job's step")
+    after = expect(ed.get(base), 200).json["design"]
+    eq(after["step"], j["result_step"], "the result became current")
+    eq(after["version"], before["version"] + 1, "the result bumped the version")
+    check(res["summary"]["after"]["total"] <= res["summary"]["before"]["total"],
+          "the objective did not get worse")
+    # Server-Sent Events: the finished job ends the stream with an `end` event.
+    r = ed.get("/api/v1/jobs/%s/events" % job["id"])
+    eq(r.status, 200, "events status")
+    check(r.headers.get("content-type", "").startswith("text/event-stream"), "SSE type")
+    check("event: end" in r.body and "retry: 1000" in r.body, "end event: %r" % r.body[:200])
+    listed = [x["id"] for x in expect(ed.get("/api/v1/jobs?design=" + did), 200).json["jobs"]]
+    eq(listed, [job["id"]], "jobs of the design")
+    # The outsider sees none of it.
+    expect(w.c["outsider"].get("/api/v1/jobs/%s" % job["id"]), 404, "not_found")
+    check(job["id"] not in [x["id"] for x in
+                            w.c["outsider"].get("/api/v1/jobs").json["jobs"]], "outsider list")
+
+
+@test
+def job_validation_and_nothing_to_optimize():
+    w = world()
+    ed = w.c["editor"]
+    r = expect(ed.post("/api/v1/projects/%s/designs" % w.project,
+                       {"name": "raw", "assembly": satyr()}), 201)
+    base = "/api/v1/designs/" + r.json["design"]["id"]
+    expect(ed.post(base + "/optimize", {"evals": 100, "seed": 1}), 409, "nothing_to_optimize")
+    expect(ed.post(base + "/optimize", {"evals": 0, "seed": 1}), 422, "invalid_field", "evals")
+    expect(ed.post(base + "/optimize", {"evals": 10, "seed": -1}), 422, "invalid_field", "seed")
+    expect(ed.post(base + "/optimize", {"evals": 10, "seed": 1, "not_before": "tonight"}),
+           422, "invalid_field", "not_before")
+    expect(ed.post(base + "/optimize", {"evals": "10", "seed": 1}), 400, "wrong_type", "evals")
+    expect(ed.post(base + "/optimize", {"seed": 1}), 400, "missing_field", "evals")
+    expect(w.c["viewer"].post(base + "/optimize", {"evals": 10, "seed": 1}), 403)
+
+
+@test
+def job_cancel_pause_resume_and_not_before():
+    w = world()
+    ed = w.c["editor"]
+    did = finished_design(ed, w.project, motors=1)
+    base = "/api/v1/designs/" + did
+    later = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(time.time() + 3600))
+    r = expect(ed.post(base + "/optimize", {"evals": 100, "seed": 1, "not_before": later}), 202)
+    tonight = r.json["job"]["id"]
+    time.sleep(1.5)
+    eq(ed.get("/api/v1/jobs/" + tonight).json["job"]["state"], "queued", "not before its time")
+    eq(expect(ed.post("/api/v1/jobs/%s/cancel" % tonight), 200).json["job"]["state"],
+       "cancelled", "a queued job cancels at once")
+    expect(ed.post("/api/v1/jobs/%s/cancel" % tonight), 409, "job_finished")
+    # A running job pauses after its generation, resumes, and cancels.
+    r = expect(ed.post(base + "/optimize", {"evals": 10000000, "seed": 2}), 202)
+    job = r.json["job"]["id"]
+    wait_job(ed, job, {"running"})
+    expect(ed.post("/api/v1/jobs/%s/pause" % job), 200)
+    j = wait_job(ed, job, {"paused"}, timeout=30)
+    g = j["progress"].get("generation", 0)
+    expect(ed.post("/api/v1/jobs/%s/resume" % job), 200)
+    deadline = time.time() + 30
+    while time.time() < deadline:
+        j = ed.get("/api/v1/jobs/" + job).json["job"]
+        if j["state"] == "running" and j["progress"].get("generation", 0) > g:
+            break
+        time.sleep(0.2)
+    check(j["progress"].get("generation", 0) > g, "resumed job went on: %r" % j)
+    # SSE with the current generation as Last-Event-ID: nothing new is repeated.
+    r = ed.get("/api/v1/jobs/%s/events" % job)
+    check("event: progress" in r.body, "progress event: %r" % r.body[:200])
+    m = re.search(r"^id: (\d+)$", r.body, re.M)
+    check(m, "event id")
+    expect(ed.post("/api/v1/jobs/%s/cancel" % job), 200)
+    eq(wait_job(ed, job, {"cancelled"}, timeout=30)["state"], "cancelled", "cancelled")
+
+
+@test
+def job_survives_kill_9_with_the_same_result():
+    d1 = Daemon("jobs-a", args=["--workers", "1"]).start()
+    d2 = Daemon("jobs-b", args=["--workers", "1"]).start()
+    try:
+        results = []
+        for d, kill in ((d1, False), (d2, True)):
+            anon = d.client()
+            email, _ = sign_up(anon, "killer")
+            c = d.client(sign_in(anon, email))
+            team = expect(c.post("/api/v1/teams", {"name": "K"}), 201).json["team"]["id"]
+            proj = expect(c.post("/api/v1/teams/%s/projects" % team, {"name": "P"}),
+                          201).json["project"]["id"]
+            did = finished_design(c, proj)
+            job = expect(c.post("/api/v1/designs/%s/optimize" % did,
+                                {"evals": 1500, "seed": 9}), 202).json["job"]["id"]
+            if kill:
+                deadline = time.time() + 60
+                while time.time() < deadline:
+                    j = c.get("/api/v1/jobs/" + job).json["job"]
+                    if j["progress"].get("generation", 0) >= 20:
+                        break
+                    time.sleep(0.05)
+                check(j["state"] == "running", "job running before the kill: %r" % j)
+                d.proc.kill()
+                d.proc.wait()
+                d.proc.stdout.close()
+                d.errf.close()
+                d.proc = None
+                d.start()
+                c = d.client(sign_in(d.client(), email))
+            j = wait_job(c, job, {"done", "failed"}, timeout=120)
+            eq(j["state"], "done", "job end (%s)" % j.get("error"))
+            results.append((j["progress"]["evaluations"],
+                            result_assembly(c, did, j["result_step"])))
+        eq(results[1][0], results[0][0], "evaluations after the restart")
+        pins = lambda a: [(p["id"], p["qa"], p["qb"]) for p in a["pins"]]
+        eq(pins(results[1][1]), pins(results[0][1]), "pins of the result, bit for bit")
+        check("resuming from its checkpoint" in d2.stderr() or
+              "started" in d2.stderr(), "restart log")
+    finally:
+        for d in (d1, d2):
+            if d.proc:
+                d.stop()
+
+
+@test
+def jobs_fair_across_teams():
+    d = Daemon("fair", args=["--workers", "1"]).start()
+    try:
+        anon = d.client()
+        clients = []
+        for tag in ("ann", "bob"):
+            email, _ = sign_up(anon, tag)
+            c = d.client(sign_in(anon, email))
+            team = expect(c.post("/api/v1/teams", {"name": tag}), 201).json["team"]["id"]
+            proj = expect(c.post("/api/v1/teams/%s/projects" % team, {"name": "P"}),
+                          201).json["project"]["id"]
+            clients.append((c, finished_design(c, proj, motors=1)))
+        (a, da), (b, db) = clients
+        # Ann's long job occupies the worker; she queues two more, then Bob one.
+        first = expect(a.post("/api/v1/designs/%s/optimize" % da,
+                              {"evals": 10000000, "seed": 1}), 202).json["job"]["id"]
+        wait_job(a, first, {"running"})
+        ann = [expect(a.post("/api/v1/designs/%s/optimize" % da, {"evals": 60, "seed": s,
+                                                                  "priority": 9}),
+                      202).json["job"]["id"] for s in (2, 3)]
+        bob = expect(b.post("/api/v1/designs/%s/optimize" % db, {"evals": 60, "seed": 4}),
+                     202).json["job"]["id"]
+        expect(a.post("/api/v1/jobs/%s/cancel" % first), 200)
+        ends = {}
+        for c, j in ((a, ann[0]), (a, ann[1]), (b, bob)):
+            ends[j] = int(wait_job(c, j, {"done"}, timeout=60)["result_step"])
+        check(ends[bob] < ends[ann[0]] < ends[ann[1]],
+              "Bob's one job ran before Ann's queue (result steps %r)" % ends)
+    finally:
+        d.stop()
 
 
 def main(argv):
