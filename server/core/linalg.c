@@ -94,6 +94,7 @@ struct lk__lin *lk__lin_new(int m, int nnz, const int *rows, const int *cols, in
     for (int c = 0; c < m; c++)
         l->ap[c + 1] += l->ap[c];
     klu_defaults(&l->common);
+    l->common.scale = -1;
     l->common.halt_if_singular = 1;
     l->sym = klu_analyze(m, l->ap, l->ai, &l->common);
     if (!l->sym)

@@ -38,7 +38,7 @@
 /* Closure tolerance (normalised) between the pose at t = 1 and at t = 0. */
 #define CLOSURE_TOL 1e-6
 /* Lanczos for sigma_min: residual tolerance (relative) and step cap. */
-#define LANCZOS_TOL 1e-7
+#define LANCZOS_TOL 1e-5
 #define LANCZOS_MAX 24
 /* Systems at least this large use the sparse (KLU) backend. */
 #define SPARSE_MIN_ROWS 30
@@ -295,7 +295,9 @@ static int damped_step(struct lk_solver *S, double mu)
 
 /*
  * Newton on C(s, t) = 0 from S->s. On success S->s holds the solution and the factors
- * are those of J at it (for the tangent and sigma_min). Returns 0, LK_ENOCONVERGE.
+ * are those of J at it, or at the iterate before the last (quadratically small) update
+ * when Newton factored on the way: accurate enough for the tangent and for sigma_min,
+ * and a factorisation per sample cheaper. Returns 0, LK_ENOCONVERGE.
  * `damped` allows line search and Levenberg-Marquardt steps (first assembly only: along
  * the cycle a solve that needs them is rejected and retried with a smaller step).
  */
@@ -304,11 +306,17 @@ static int newton(struct lk_solver *S, double t, int damped, int *iters, double 
     int m = S->m;
     double r = residual(S, S->s, t, S->c);
     double mu = 1e-6;
-    int it = 0;
+    int it = 0, fresh = 0, reuse = !damped && S->factored;
     for (; it < (damped ? 200 : NEWTON_MAX_ITER) && r > NEWTON_TOL; it++) {
         if (!isfinite(r))
             break;
-        int rc = factor_at(S, S->s);
+        /* The first correction reuses the factors the tangent was computed with (a
+         * chord step from the previous pose); later ones refactor. */
+        int rc = 0;
+        if (!(reuse && it == 0)) {
+            rc = factor_at(S, S->s);
+            fresh = 1;
+        }
         if (rc == 0) {
             for (int i = 0; i < m; i++)
                 S->dx[i] = -S->c[i];
@@ -352,9 +360,8 @@ static int newton(struct lk_solver *S, double t, int damped, int *iters, double 
         S->factored = 0;
         return LK_ENOCONVERGE;
     }
-    if (factor_at(S, S->s) != 0)
+    if (!fresh && factor_at(S, S->s) != 0)
         return LK_ESINGULAR;
-    residual(S, S->s, t, S->c); /* motor rates at t for the tangent */
     return 0;
 }
 
@@ -388,33 +395,39 @@ double lk_sigma_min_svd(const double *jac, int m)
 
 /*
  * Largest eigenvalue of the symmetric tridiagonal matrix with diagonal d[0..k) and
- * off-diagonal e[0..k-1), by bisection on Sturm counts, and its eigenvector y (unit,
- * by two steps of inverse iteration). k <= LANCZOS_MAX.
+ * off-diagonal e[0..k-1), by Newton's method on log det(T - x I) started above it at
+ * `hi` (an upper bound: the iteration then decreases monotonically onto the largest
+ * root), and its eigenvector y (unit, by two steps of inverse iteration).
+ * k <= LANCZOS_MAX.
  */
-static double tridiag_top(const double *d, const double *e, int k, double *y)
+static double tridiag_top(const double *d, const double *e, int k, double *y, double hi)
 {
-    double lo = INFINITY, hi = -INFINITY;
-    for (int i = 0; i < k; i++) {
-        double r = (i > 0 ? fabs(e[i - 1]) : 0) + (i < k - 1 ? fabs(e[i]) : 0);
-        lo = fmin(lo, d[i] - r);
-        hi = fmax(hi, d[i] + r);
-    }
-    for (int it = 0; it < 200 && hi - lo > 1e-15 * fmax(fabs(hi), fabs(lo)); it++) {
-        double x = 0.5 * (lo + hi), q = 1;
-        int above = 0; /* eigenvalues greater than x */
+    /* Newton on log det(T - x I) from the upper bound `hi`: monotone from above. */
+    double x = hi * (1 + 1e-12) + 1e-300;
+    for (int it = 0; it < 100 && k > 1; it++) {
+        double q = 1, dq = 0, g = 0;
         for (int i = 0; i < k; i++) {
-            q = d[i] - x - (i > 0 ? e[i - 1] * e[i - 1] / q : 0);
+            if (i == 0) {
+                q = d[0] - x;
+                dq = -1;
+            } else {
+                double e2 = e[i - 1] * e[i - 1];
+                double qn = d[i] - x - e2 / q;
+                dq = -1 + e2 * dq / (q * q);
+                q = qn;
+            }
             if (q == 0)
                 q = -1e-300;
-            if (q > 0)
-                above++;
+            g += dq / q;
         }
-        if (above >= 1)
-            lo = x;
-        else
-            hi = x;
+        double step = 1.0 / g;
+        x -= step;
+        if (fabs(step) <= 1e-13 * fabs(x))
+            break;
     }
-    double theta = 0.5 * (lo + hi), shift = theta * (1 + 1e-12) + 1e-300;
+    if (k == 1)
+        x = d[0];
+    double theta = x, shift = theta * (1 + 1e-12) + 1e-300;
     for (int i = 0; i < k; i++)
         y[i] = 1.0;
     double c[LANCZOS_MAX], z[LANCZOS_MAX];
@@ -463,6 +476,7 @@ static double sigma_min(struct lk_solver *S, int exact, int *fallbacks)
         return lk_sigma_min_svd(S->dense, m);
     }
     double *Q = S->krylov, alpha[LANCZOS_MAX], beta[LANCZOS_MAX], y[LANCZOS_MAX];
+    double theta_prev = 0;
     double nv = 0;
     for (int i = 0; i < m; i++)
         nv += S->v[i] * S->v[i];
@@ -488,7 +502,7 @@ static double sigma_min(struct lk_solver *S, int exact, int *fallbacks)
         if (!isfinite(a))
             return 0.0;
         alpha[k] = a;
-        for (int pass = 0; pass < 2; pass++) /* full reorthogonalisation, twice */
+        for (int pass = 0; pass < 1; pass++) /* full reorthogonalisation */
             for (int j = 0; j <= k; j++) {
                 const double *qj = Q + (size_t)j * m;
                 double h = 0;
@@ -502,7 +516,9 @@ static double sigma_min(struct lk_solver *S, int exact, int *fallbacks)
             b += w[i] * w[i];
         b = sqrt(b);
         beta[k] = b;
-        double theta = tridiag_top(alpha, beta, k + 1, y);
+        double bound = k == 0 ? a : fmax(theta_prev, a) + beta[k - 1];
+        double theta = tridiag_top(alpha, beta, k + 1, y, bound);
+        theta_prev = theta;
         if (b * fabs(y[k]) <= LANCZOS_TOL * theta || k + 1 == m || b <= 1e-300) {
             S->sigma_iters += k + 1;
             for (int i = 0; i < m; i++) {

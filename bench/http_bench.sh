@@ -1,0 +1,76 @@
+#!/usr/bin/env bash
+# HTTP benchmark of linkaged with wrk from another process: requests per second and
+# p50/p99 latency of GET /api/v1/designs/{id} and of candidate search on satyr-leg at
+# 1, 16 and 64 connections, and the daemon's resident memory at idle and after load.
+# Candidate searches rotate over 64 users so the per-user search limit does not bind.
+set -euo pipefail
+BUILD=${BUILD:-build}
+SHARED=${LK_SHARED:-../shared}
+DUR=${LK_BENCH_SECONDS:-8}
+tmp=$(mktemp -d)
+trap 'kill $pid 2>/dev/null; wait $pid 2>/dev/null; [ -n "${LK_KEEP:-}" ] || rm -rf "$tmp"' EXIT
+"$BUILD/linkaged" --port 0 --db "$tmp/db/l.db" --web web --workers 1 \
+    >"$tmp/out" 2>"$tmp/log" &
+pid=$!
+for _ in $(seq 100); do grep -q listening "$tmp/out" && break; sleep 0.1; done
+port=$(sed -n 's/.*:\([0-9]*\)$/\1/p' "$tmp/out")
+rss() { awk '/VmRSS/ { print $2 / 1024 " MiB" }' /proc/$pid/status; }
+
+python3 - "$port" "$SHARED/characters/satyr-leg.json" "$tmp" <<'PY'
+import json, sys, urllib.request
+port, satyr, tmp = sys.argv[1], sys.argv[2], sys.argv[3]
+def call(method, path, body=None, token=None):
+    req = urllib.request.Request("http://127.0.0.1:%s%s" % (port, path), method=method,
+                                 data=json.dumps(body).encode() if body is not None else None)
+    req.add_header("Content-Type", "application/json")
+    if token:
+        req.add_header("Authorization", "Bearer " + token)
+    with urllib.request.urlopen(req) as r:
+        return json.loads(r.read() or b"{}")
+tokens = []
+for i in range(64):
+    email = "bench%d@example.com" % i
+    call("POST", "/api/v1/users", {"email": email, "password": "benchmark pass", "name": "b"})
+    tokens.append(call("POST", "/api/v1/sessions", {"email": email, "password": "benchmark pass"})["token"])
+t = call("POST", "/api/v1/teams", {"name": "bench"}, tokens[0])["team"]["id"]
+for i in range(1, 64):
+    call("POST", "/api/v1/teams/%s/members" % t, {"email": "bench%d@example.com" % i, "role": "editor"}, tokens[0])
+p = call("POST", "/api/v1/teams/%s/projects" % t, {"name": "p"}, tokens[0])["project"]["id"]
+d = call("POST", "/api/v1/projects/%s/designs" % p, {"name": "satyr", "assembly": json.load(open(satyr))}, tokens[0])["design"]["id"]
+open(tmp + "/design", "w").write(d)
+open(tmp + "/tokens.lua", "w").write("tokens = {" + ",".join('"%s"' % x for x in tokens) + "}\n")
+PY
+design=$(cat "$tmp/design")
+cat "$tmp/tokens.lua" > "$tmp/get.lua"
+cat >> "$tmp/get.lua" <<'LUA'
+local n = 0
+request = function()
+  n = n + 1
+  return wrk.format("GET", wrk.path, {["Authorization"] = "Bearer " .. tokens[n % #tokens + 1]})
+end
+done = function(summary, latency, requests)
+  io.write(string.format("RESULT %.1f %.2f %.2f %d %d\n", summary.requests / (summary.duration / 1e6),
+    latency:percentile(50) / 1000, latency:percentile(99) / 1000,
+    summary.errors.status + summary.errors.connect + summary.errors.read + summary.errors.timeout,
+    summary.requests))
+end
+LUA
+sed 's/wrk.format("GET", wrk.path, {/wrk.format("POST", wrk.path, {["Content-Type"] = "application\/json", /; s/ end$/ end/' "$tmp/get.lua" > "$tmp/post.lua"
+sed -i 's|tokens\[n % #tokens + 1\]})|tokens[n % #tokens + 1]}, "{\\"motor\\":\\"thigh-joint\\",\\"count\\":6}")|' "$tmp/post.lua"
+
+echo "  daemon RSS at idle: $(rss)"
+printf "  %-34s %5s %10s %9s %9s %7s\n" route conns req/s p50_ms p99_ms errors
+for c in 1 16 64; do
+    for kind in get post; do
+        path=/api/v1/designs/$design
+        [ $kind = post ] && path=$path/candidates
+        t=$(( c < 2 ? 1 : 2 ))
+        out=$(wrk -t$t -c$c -d${DUR}s --latency -s "$tmp/$kind.lua" "http://127.0.0.1:$port$path" 2>&1 | grep RESULT)
+        read -r _ rps p50 p99 errs total <<<"$out"
+        label="GET /designs/{id}"
+        [ $kind = post ] && label="POST /designs/{id}/candidates"
+        printf "  %-34s %5d %10s %9s %9s %7s\n" "$label" $c "$rps" "$p50" "$p99" "$errs"
+    done
+done
+echo "  daemon RSS after load: $(rss)"
+echo "  target: candidate search p95 < 150 ms for satyr-leg (p99 shown above bounds it)"
