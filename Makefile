@@ -90,7 +90,9 @@ check: test
 	@echo "check: liblk.a is free of I/O"
 
 bench: deps-bench all $(BUILD)/bench_core
-	$(BUILD)/bench_core
+	OPENBLAS_NUM_THREADS=1 $(BUILD)/bench_core
+	@echo "== http (wrk)"
+	@BUILD=$(BUILD) bench/http_bench.sh
 
 SYSCONFDIR ?= $(if $(filter /usr,$(PREFIX)),/etc,$(PREFIX)/etc)
 UNITDIR    ?= $(PREFIX)/lib/systemd/system

@@ -9,12 +9,13 @@ SHARED=${LK_SHARED:-../shared}
 DUR=${LK_BENCH_SECONDS:-8}
 tmp=$(mktemp -d)
 trap 'kill $pid 2>/dev/null; wait $pid 2>/dev/null; [ -n "${LK_KEEP:-}" ] || rm -rf "$tmp"' EXIT
-"$BUILD/linkaged" --port 0 --db "$tmp/db/l.db" --web web --workers 1 \
+"$BUILD/linkaged" --port 0 --db "$tmp/db/l.db" --web web --workers 1 --per-ip-connections 256 \
     >"$tmp/out" 2>"$tmp/log" &
 pid=$!
 for _ in $(seq 100); do grep -q listening "$tmp/out" && break; sleep 0.1; done
 port=$(sed -n 's/.*:\([0-9]*\)$/\1/p' "$tmp/out")
-rss() { awk '/VmRSS/ { print $2 / 1024 " MiB" }' /proc/$pid/status; }
+rss() { awk '/VmRSS/ { printf "%.1f MiB\n", $2 / 1024 }' /proc/$pid/status; }
+echo "  daemon RSS at start: $(rss)"
 
 python3 - "$port" "$SHARED/characters/satyr-leg.json" "$tmp" <<'PY'
 import json, sys, urllib.request
@@ -51,14 +52,14 @@ end
 done = function(summary, latency, requests)
   io.write(string.format("RESULT %.1f %.2f %.2f %d %d\n", summary.requests / (summary.duration / 1e6),
     latency:percentile(50) / 1000, latency:percentile(99) / 1000,
-    summary.errors.status + summary.errors.connect + summary.errors.read + summary.errors.timeout,
+    summary.errors.status + summary.errors.connect + summary.errors.read + summary.errors.write + summary.errors.timeout,
     summary.requests))
 end
 LUA
 sed 's/wrk.format("GET", wrk.path, {/wrk.format("POST", wrk.path, {["Content-Type"] = "application\/json", /; s/ end$/ end/' "$tmp/get.lua" > "$tmp/post.lua"
 sed -i 's|tokens\[n % #tokens + 1\]})|tokens[n % #tokens + 1]}, "{\\"motor\\":\\"thigh-joint\\",\\"count\\":6}")|' "$tmp/post.lua"
 
-echo "  daemon RSS at idle: $(rss)"
+echo "  daemon RSS idle, after 64 sign-ups (argon2id 19 MiB each): $(rss)"
 printf "  %-34s %5s %10s %9s %9s %7s\n" route conns req/s p50_ms p99_ms errors
 for c in 1 16 64; do
     for kind in get post; do

@@ -14,6 +14,7 @@
 #include <errno.h>
 #include <jansson.h>
 #include <limits.h>
+#include <malloc.h>
 #include <semaphore.h>
 #include <signal.h>
 #include <stdio.h>
@@ -199,8 +200,16 @@ static int self_test(void)
 /* Main                                                                                 */
 /* ------------------------------------------------------------------------------------ */
 
+/* OpenBLAS: keep it on the calling thread; the workers are the parallelism. */
+void openblas_set_num_threads(int n);
+
 int main(int argc, char **argv)
 {
+    /* Blocks of 1 MiB and more (argon2's 19 MiB, motion and candidate buffers) come
+     * from mmap and go back to the system when freed, instead of glibc's growing
+     * threshold keeping them in the heap: the daemon's memory stays flat. */
+    mallopt(M_MMAP_THRESHOLD, 1 << 20);
+    openblas_set_num_threads(1);
     long cores = sysconf(_SC_NPROCESSORS_ONLN);
     if (cores < 1)
         cores = 1;
