@@ -152,5 +152,36 @@ expect design-auto 0 "$L" design --auto "$SHARED/characters/arm-wave.json" -o "$
 expect finished 2 "$L" candidates "$tmp/arm-mech.json" --motor driver &&
     grep -q "the design is finished" "$tmp/err" && ok finished || bad finished "$(cat "$tmp/err")"
 
+# ---- global optimization: Ctrl-C writes the checkpoint, --resume ends like the uninterrupted run
+MECH="$tmp/arm-mech.json"
+expect optimize 0 "$L" optimize "$MECH" --evals 3000 --seed 3 -o "$tmp/full.json" &&
+    v=$(json_get "$tmp/out" "d['after']['total'] <= d['before']['total'] and d['evaluations'] >= 3000 and d['stop'] == 'maxevals'") &&
+    [ "$v" = True ] && ok optimize || bad optimize "$(cat "$tmp/out" "$tmp/err")"
+"$L" optimize "$MECH" --evals 3000 --seed 3 --checkpoint "$tmp/ck.bin" -o "$tmp/part.json" \
+    >"$tmp/out" 2>"$tmp/err" &
+opid=$!
+for _ in $(seq 500); do [ -s "$tmp/ck.bin" ] && break; sleep 0.01; done
+sleep 0.2
+kill -INT $opid
+wait $opid
+rc=$?
+if [ $rc -eq 130 ] && [ -s "$tmp/ck.bin" ] && [ ! -e "$tmp/part.json" ] &&
+    grep -q "resume" "$tmp/err"; then ok optimize-interrupt
+else bad optimize-interrupt "exit $rc: $(cat "$tmp/err")"; fi
+expect optimize-resume 0 "$L" optimize "$MECH" --evals 3000 --seed 3 --resume "$tmp/ck.bin" -o "$tmp/res.json" &&
+    v=$(python3 -c "
+import json
+a, b = (json.load(open('$tmp/%s.json' % n)) for n in ('full', 'res'))
+print([(p['qa'], p['qb']) for p in a['pins']] == [(p['qa'], p['qb']) for p in b['pins']])") &&
+    [ "$v" = True ] && ok optimize-resume || bad optimize-resume "$v $(cat "$tmp/err")"
+expect optimize-wrong-checkpoint 2 "$L" optimize "$SATYR" --resume "$tmp/ck.bin" -o "$tmp/x.json" &&
+    grep -q "nothing to optimize\|another mechanism" "$tmp/err" && ok optimize-wrong-checkpoint ||
+    bad optimize-wrong-checkpoint "$(cat "$tmp/err")"
+expect robustness 0 "$L" robustness "$tmp/full.json" --tolerance 0.002L --trials 20 &&
+    v=$(json_get "$tmp/out" "d['trials'] == 20 and d['locked'] + d['jumped'] + d['flipped'] + d['ok'] == 20") &&
+    [ "$v" = True ] && ok robustness || bad robustness "$(cat "$tmp/out")"
+expect robustness-bad-tol 2 "$L" robustness "$tmp/full.json" --tolerance 2xL &&
+    grep -q "fraction of L" "$tmp/err" && ok robustness-bad-tol || bad robustness-bad-tol "$(cat "$tmp/err")"
+
 echo "cli: $pass passed, $fail failed"
 [ "$fail" -eq 0 ]
