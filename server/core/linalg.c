@@ -32,6 +32,12 @@ struct lk__lin {
     klu_numeric *num;
     klu_common common;
     double *work; /* m */
+    /* The sparse factors copied out of KLU (klu_extract) for repeated solves: KLU's own
+     * solve spends most of its time on per-call work at these sizes. Valid while
+     * `extracted` is set; a new factorisation clears it. */
+    int extracted, nblocks, lcap, ucap, fcap;
+    int *xLp, *xLi, *xUp, *xUi, *xFp, *xFi, *xP, *xQ, *xR;
+    double *xLx, *xUx, *xFx, *xUd;
 };
 
 static int cmp_entry(const void *x, const void *y, void *ctx)
@@ -123,11 +129,15 @@ void lk__lin_free(struct lk__lin *l)
     free(l->ax);
     free(l->perm);
     free(l->work);
+    free(l->xLp), free(l->xLi), free(l->xUp), free(l->xUi), free(l->xFp), free(l->xFi);
+    free(l->xP), free(l->xQ), free(l->xR), free(l->xLx), free(l->xUx), free(l->xFx);
+    free(l->xUd);
     free(l);
 }
 
 void lk__lin_reset(struct lk__lin *l)
 {
+    l->extracted = 0;
     if (l->num)
         klu_free_numeric(&l->num, &l->common);
 }
@@ -154,6 +164,7 @@ void lk__lin_dense(const struct lk__lin *l, double *out)
 
 static int factor_sparse(struct lk__lin *l)
 {
+    l->extracted = 0;
     memset(l->ax, 0, (size_t)l->ap[l->m] * sizeof *l->ax);
     for (int e = 0; e < l->nnz; e++)
         l->ax[l->perm[e]] += l->vals[e];
@@ -275,8 +286,129 @@ int lk__lin_factor(struct lk__lin *l)
     return lu_factor(l->a, l->m, l->ipiv);
 }
 
+static int grow_to(void **p, int *cap, int need, size_t size)
+{
+    if (need <= *cap)
+        return 0;
+    void *q = realloc(*p, (size_t)need * size);
+    if (!q)
+        return -1;
+    *p = q;
+    *cap = need;
+    return 0;
+}
+
+int lk__lin_extract(struct lk__lin *l)
+{
+    if (!l->sparse || l->extracted)
+        return 0;
+    if (!l->num)
+        return LK_ESINGULAR;
+    int m = l->m, lnz = (int)l->num->lnz, unz = (int)l->num->unz;
+    int nzoff = (int)l->num->nzoff;
+    if (!l->xLp) {
+        l->xLp = malloc((size_t)(m + 1) * sizeof(int));
+        l->xUp = malloc((size_t)(m + 1) * sizeof(int));
+        l->xFp = malloc((size_t)(m + 1) * sizeof(int));
+        l->xP = malloc((size_t)m * sizeof(int));
+        l->xQ = malloc((size_t)m * sizeof(int));
+        l->xR = malloc((size_t)(m + 1) * sizeof(int));
+        l->xUd = malloc((size_t)m * sizeof(double));
+        if (!l->xLp || !l->xUp || !l->xFp || !l->xP || !l->xQ || !l->xR || !l->xUd)
+            return LK_ENOMEM;
+    }
+    int lc = l->lcap, uc = l->ucap, fc = l->fcap, lc2 = lc, uc2 = uc, fc2 = fc;
+    if (grow_to((void **)&l->xLi, &lc, lnz + 1, sizeof(int)) ||
+        grow_to((void **)&l->xLx, &lc2, lnz + 1, sizeof(double)) ||
+        grow_to((void **)&l->xUi, &uc, unz + 1, sizeof(int)) ||
+        grow_to((void **)&l->xUx, &uc2, unz + 1, sizeof(double)) ||
+        grow_to((void **)&l->xFi, &fc, nzoff + 1, sizeof(int)) ||
+        grow_to((void **)&l->xFx, &fc2, nzoff + 1, sizeof(double)))
+        return LK_ENOMEM;
+    l->lcap = lc < lc2 ? lc : lc2;
+    l->ucap = uc < uc2 ? uc : uc2;
+    l->fcap = fc < fc2 ? fc : fc2;
+    if (!klu_extract(l->num, l->sym, l->xLp, l->xLi, l->xLx, l->xUp, l->xUi, l->xUx, l->xFp,
+                     l->xFi, l->xFx, l->xP, l->xQ, NULL, l->xR, &l->common))
+        return LK_ENOMEM;
+    l->nblocks = l->sym->nblocks;
+    /* U's diagonal apart, so the solves need not look for it. */
+    for (int j = 0; j < m; j++) {
+        l->xUd[j] = 0;
+        for (int p = l->xUp[j]; p < l->xUp[j + 1]; p++)
+            if (l->xUi[p] == j)
+                l->xUd[j] = l->xUx[p];
+    }
+    l->extracted = 1;
+    return 0;
+}
+
+/*
+ * Solve with the extracted factors: P A Q = L U + F, F the off-diagonal blocks of the
+ * block triangular form, L unit lower and U upper within each diagonal block.
+ */
+static void extracted_solve(struct lk__lin *l, double *b, int trans)
+{
+    int m = l->m;
+    double *y = l->work;
+    const int *Lp = l->xLp, *Li = l->xLi, *Up = l->xUp, *Ui = l->xUi, *Fp = l->xFp;
+    const int *Fi = l->xFi, *R = l->xR;
+    const double *Lx = l->xLx, *Ux = l->xUx, *Fx = l->xFx, *Ud = l->xUd;
+    if (!trans) {
+        for (int i = 0; i < m; i++)
+            y[i] = b[l->xP[i]];
+        for (int k = l->nblocks - 1; k >= 0; k--) {
+            int k1 = R[k], k2 = R[k + 1];
+            for (int j = k1; j < k2; j++) /* L, unit diagonal */
+                for (int p = Lp[j]; p < Lp[j + 1]; p++)
+                    if (Li[p] != j)
+                        y[Li[p]] -= Lx[p] * y[j];
+            for (int j = k2 - 1; j >= k1; j--) { /* U */
+                y[j] /= Ud[j];
+                for (int p = Up[j]; p < Up[j + 1]; p++)
+                    if (Ui[p] != j)
+                        y[Ui[p]] -= Ux[p] * y[j];
+            }
+            for (int j = k1; j < k2; j++) /* off-diagonal blocks above */
+                for (int p = Fp[j]; p < Fp[j + 1]; p++)
+                    y[Fi[p]] -= Fx[p] * y[j];
+        }
+        for (int i = 0; i < m; i++)
+            b[l->xQ[i]] = y[i];
+        return;
+    }
+    for (int i = 0; i < m; i++)
+        y[i] = b[l->xQ[i]];
+    for (int k = 0; k < l->nblocks; k++) {
+        int k1 = R[k], k2 = R[k + 1];
+        for (int j = k1; j < k2; j++) /* F^T: rows of earlier blocks, solved already */
+            for (int p = Fp[j]; p < Fp[j + 1]; p++)
+                y[j] -= Fx[p] * y[Fi[p]];
+        for (int j = k1; j < k2; j++) { /* U^T */
+            double s = y[j];
+            for (int p = Up[j]; p < Up[j + 1]; p++)
+                if (Ui[p] != j)
+                    s -= Ux[p] * y[Ui[p]];
+            y[j] = s / Ud[j];
+        }
+        for (int j = k2 - 1; j >= k1; j--) { /* L^T */
+            double s = y[j];
+            for (int p = Lp[j]; p < Lp[j + 1]; p++)
+                if (Li[p] != j)
+                    s -= Lx[p] * y[Li[p]];
+            y[j] = s;
+        }
+    }
+    for (int i = 0; i < m; i++)
+        b[l->xP[i]] = y[i];
+}
+
 void lk__lin_solve(struct lk__lin *l, double *b, int trans)
 {
+    if (l->sparse && l->extracted) {
+        extracted_solve(l, b, trans);
+        return;
+    }
     if (l->sparse) {
         if (trans)
             klu_tsolve(l->sym, l->num, l->m, 1, b, &l->common);

@@ -475,6 +475,7 @@ static double sigma_min(struct lk_solver *S, int exact, int *fallbacks)
         lk__lin_dense(S->lin, S->dense);
         return lk_sigma_min_svd(S->dense, m);
     }
+    lk__lin_extract(S->lin); /* many solves follow with these factors */
     double *Q = S->krylov, alpha[LANCZOS_MAX], beta[LANCZOS_MAX], y[LANCZOS_MAX];
     double theta_prev = 0;
     double nv = 0;
