@@ -47,7 +47,7 @@ static int parse_frames(const char *s, long *a, long *b)
     memcpy(buf, s, (size_t)(colon - s));
     buf[colon - s] = '\0';
     return cli_parse_int(buf, 0, 10000000, a) || cli_parse_int(colon + 1, 0, 10000000, b) ? -1
-                                                                                        : 0;
+                                                                                          : 0;
 }
 
 static const char *const PLANES[] = {"sagittal", "frontal", "transverse", "auto"};
@@ -82,7 +82,8 @@ static int run_import(int argc, char **argv)
             cycle_auto = 1;
         } else if ((v = cli_opt_value(argc, argv, &i, "--samples", &missing))) {
             if (cli_parse_int(v, 8, LK_MAX_SAMPLES, &samples))
-                return cli_fail("import-bvh", "--samples takes an integer from 8 to %d, got '%s'",
+                return cli_fail("import-bvh",
+                                "--samples takes an integer from 8 to %d, got '%s'",
                                 LK_MAX_SAMPLES, v);
         } else if ((v = cli_opt_value(argc, argv, &i, "--scale", &missing))) {
             if (cli_parse_double(v, &scale) || !(scale > 0))
@@ -159,21 +160,22 @@ static int run_import(int argc, char **argv)
     free(text);
     if (!rc) {
         FILE *sum = strcmp(out, "-") == 0 ? stderr : stdout;
-        fprintf(sum, "{\"frames\":%d,\"frame_time\":%.9g,\"joints\":%d,\"channels\":%d,"
-               "\"bones\":%d,\"plane\":\"%s\",\"axes\":[[%.9f,%.9f,%.9f],[%.9f,%.9f,%.9f],"
-               "[%.9f,%.9f,%.9f]],\"out_of_plane\":%.6f,\"cycle\":[%d,%d],\"period\":%d,"
-               "\"auto_cycle\":%s,\"autocorr_period\":%d,\"autocorr_r\":%.4f,"
-               "\"loop_mismatch\":%.6g,\"seam\":[",
-               b.n_frames, b.frame_time, b.n_joints, b.n_channels, rep.n_bones,
-               PLANES[opt.plane], rep.axes[0][0], rep.axes[0][1], rep.axes[0][2],
-               rep.axes[1][0], rep.axes[1][1], rep.axes[1][2], rep.axes[2][0], rep.axes[2][1],
-               rep.axes[2][2], rep.out_of_plane, rep.first, rep.last, rep.period,
-               rep.auto_cycle ? "true" : "false", rep.autocorr_period, rep.autocorr_r,
-               rep.loop_mismatch);
+        fprintf(sum,
+                "{\"frames\":%d,\"frame_time\":%.9g,\"joints\":%d,\"channels\":%d,"
+                "\"bones\":%d,\"plane\":\"%s\",\"axes\":[[%.9f,%.9f,%.9f],[%.9f,%.9f,%.9f],"
+                "[%.9f,%.9f,%.9f]],\"out_of_plane\":%.6f,\"cycle\":[%d,%d],\"period\":%d,"
+                "\"auto_cycle\":%s,\"autocorr_period\":%d,\"autocorr_r\":%.4f,"
+                "\"loop_mismatch\":%.6g,\"seam\":[",
+                b.n_frames, b.frame_time, b.n_joints, b.n_channels, rep.n_bones,
+                PLANES[opt.plane], rep.axes[0][0], rep.axes[0][1], rep.axes[0][2],
+                rep.axes[1][0], rep.axes[1][1], rep.axes[1][2], rep.axes[2][0], rep.axes[2][1],
+                rep.axes[2][2], rep.out_of_plane, rep.first, rep.last, rep.period,
+                rep.auto_cycle ? "true" : "false", rep.autocorr_period, rep.autocorr_r,
+                rep.loop_mismatch);
         for (int i = 0; i < rep.n_bones && i < 16; i++)
             fprintf(sum, "%s%.9g", i ? "," : "", rep.seam[i]);
-        fprintf(sum, "],\"samples\":%d,\"parse_seconds\":%.6f,\"seconds\":%.6f}\n", a.samples, t_parse,
-               t_total);
+        fprintf(sum, "],\"samples\":%d,\"parse_seconds\":%.6f,\"seconds\":%.6f}\n", a.samples,
+                t_parse, t_total);
     }
     lk_assembly_release(&a);
     lk_bvh_release(&b);

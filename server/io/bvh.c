@@ -193,8 +193,7 @@ static int parse_node(struct parser *ps, int self, int depth)
             if (!have_offset)
                 return perr(ps, t.line, "'%s' has no OFFSET", j->name);
             if (!end && children == 0)
-                return perr(ps, t.line, "joint '%s' has no children and no End Site",
-                            j->name);
+                return perr(ps, t.line, "joint '%s' has no children and no End Site", j->name);
             return 0;
         }
         if (tok_is(&t, "OFFSET")) {
@@ -225,9 +224,8 @@ static int parse_node(struct parser *ps, int self, int depth)
             int n = (int)cnt, k = 0;
             unsigned seen = 0;
             while (line_token(&ps->lx, &v)) {
-                static const char *const names[6] = {"Xposition", "Yposition",
-                                                     "Zposition", "Xrotation",
-                                                     "Yrotation", "Zrotation"};
+                static const char *const names[6] = {"Xposition", "Yposition", "Zposition",
+                                                     "Xrotation", "Yrotation", "Zrotation"};
                 int c = -1;
                 for (int m = 0; m < 6; m++)
                     if (tok_is(&v, names[m]))
@@ -257,7 +255,8 @@ static int parse_node(struct parser *ps, int self, int depth)
             struct token name;
             int kwline = t.line;
             if (!line_token(&ps->lx, &name))
-                return perr(ps, kwline, "%s", is_end ? "expected 'End Site'" : "JOINT needs a name");
+                return perr(ps, kwline, "%s",
+                            is_end ? "expected 'End Site'" : "JOINT needs a name");
             if (is_end && !tok_is(&name, "Site"))
                 return perr(ps, kwline, "expected 'End Site', got 'End %s'",
                             quote(&name, q, sizeof q));
@@ -320,8 +319,7 @@ static int parse_motion(struct parser *ps)
             ps->lx.p++;
         }
         if (ps->lx.p >= ps->lx.end)
-            return perr(ps, ps->lx.line,
-                        "the file ends after %d of %d frames (truncated?)", f,
+            return perr(ps, ps->lx.line, "the file ends after %d of %d frames (truncated?)", f,
                         b->n_frames);
         int line = ps->lx.line, k = 0;
         double *row = b->data + (size_t)f * b->n_channels;
@@ -332,10 +330,12 @@ static int parse_motion(struct parser *ps)
             }
             k++;
         }
-        if (k != b->n_channels) {
-            return perr(ps, line, "frame %d has %d values, the hierarchy has %d channels", f,
-                        k, b->n_channels);
-        }
+        if (k < b->n_channels && ps->lx.p >= ps->lx.end)
+            return perr(ps, line, "the file ends inside frame %d (%d of %d values; truncated?)",
+                        f, k, b->n_channels);
+        if (k != b->n_channels)
+            return perr(ps, line, "frame %d has %d values, the hierarchy has %d channels", f, k,
+                        b->n_channels);
         f++;
     }
     if (next_token(&ps->lx, &t))
@@ -807,7 +807,8 @@ static int find_period(const double *rel, int F, int nb, double dt, double *r_ou
         double s = 0;
         for (int f = 0; f + l < G; f++)
             for (int i = 0; i < nb; i++)
-                s += (d[(size_t)f * nb + i] - mean[i]) * (d[(size_t)(f + l) * nb + i] - mean[i]);
+                s +=
+                    (d[(size_t)f * nb + i] - mean[i]) * (d[(size_t)(f + l) * nb + i] - mean[i]);
         acf[l] = s / var;
     }
     int seen_min = 0;
@@ -928,7 +929,8 @@ static int build(struct importer *im, const struct lk_bvh_import_options *opt,
         if (first + P < F)
             vend = rel[(size_t)(first + P) * nb + i];
         else /* no frame after the cycle: extrapolate the last step */
-            vend = 2 * rel[(size_t)(first + P - 1) * nb + i] - rel[(size_t)(first + P - 2) * nb + i];
+            vend = 2 * rel[(size_t)(first + P - 1) * nb + i] -
+                   rel[(size_t)(first + P - 2) * nb + i];
         double delta = vend - v0;
         delta -= 2 * PI * round(delta / (2 * PI));
         double shift = -2 * PI * round(v0 / (2 * PI)); /* start in (-pi, pi] */
@@ -1059,8 +1061,8 @@ int lk_bvh_import(const struct lk_bvh *b, const struct lk_bvh_import_options *op
     memset(rep, 0, sizeof *rep);
     lk_assembly_init(out);
     if (opt->n_chain < 2 || opt->n_chain > 17)
-        return lk_error_set(err, LK_EINVAL, -1, NULL,
-                            "--chain needs 2 to 17 joints, got %d", opt->n_chain);
+        return lk_error_set(err, LK_EINVAL, -1, NULL, "--chain needs 2 to 17 joints, got %d",
+                            opt->n_chain);
     if (opt->samples != 0 && (opt->samples < 8 || opt->samples > LK_MAX_SAMPLES))
         return lk_error_set(err, LK_EINVAL, -1, NULL, "samples must be 8 to %d",
                             LK_MAX_SAMPLES);
@@ -1080,10 +1082,10 @@ int lk_bvh_import(const struct lk_bvh *b, const struct lk_bvh_import_options *op
             while (p >= 0 && p != im.chain[i - 1])
                 p = b->joints[p].parent;
             if (p < 0) {
-                rc = lk_error_set(err, LK_EINVAL, i, NULL,
-                                  "--chain: '%.60s' (line %d) does not descend from '%.60s'",
-                                  opt->chain[i], b->joints[im.chain[i]].line,
-                                  opt->chain[i - 1]);
+                rc =
+                    lk_error_set(err, LK_EINVAL, i, NULL,
+                                 "--chain: '%.60s' (line %d) does not descend from '%.60s'",
+                                 opt->chain[i], b->joints[im.chain[i]].line, opt->chain[i - 1]);
                 goto out;
             }
         }
