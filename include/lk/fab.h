@@ -200,6 +200,15 @@ int lk_export(const struct lk_assembly *a, const struct lk_fab *f, const int *la
               size_t *len, struct lk_error *err);
 
 /*
+ * lk_export() with everything decided: shapes from `fo` (NULL: defaults), layers from
+ * the file when every component has one, computed over the cycle otherwise. For the
+ * daemon's export route; the CLI shows its steps. 0 or a negative code with `err`.
+ */
+int lk_export_auto(const struct lk_assembly *a, enum lk_export_format fmt,
+                   const struct lk_fab_options *fo, const struct lk_export_options *eo,
+                   char **out, size_t *len, struct lk_error *err);
+
+/*
  * The "layer" field of component `c` (FORMAT extension, docs/FABRICATION.md) read from
  * its extra fields: the layer, or -1 when absent or not a non-negative integer.
  */

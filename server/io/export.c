@@ -671,3 +671,43 @@ done:
     job_release(&j);
     return rc;
 }
+
+/* ---------------------------------------------------------------- one call */
+
+int lk_export_auto(const struct lk_assembly *a, enum lk_export_format fmt,
+                   const struct lk_fab_options *fo, const struct lk_export_options *eo,
+                   char **out, size_t *len, struct lk_error *err)
+{
+    lk_error_clear(err);
+    *out = NULL;
+    *len = 0;
+    int have = 1;
+    for (int i = 0; i < a->n_comps; i++)
+        if (lk_export_component_layer(&a->comps[i]) < 0)
+            have = 0;
+    struct lk_fab f;
+    struct lk_fab_collisions col = {0};
+    struct lk_fab_layers lay = {0};
+    int rc = lk_fab_init(&f, a, fo, err);
+    if (rc)
+        return rc;
+    if (!have) {
+        struct lk_motion m;
+        struct lk_sim_options so = {.flags = LK_SIM_NO_SIGMA};
+        rc = lk_simulate(a, &so, &m, err);
+        if (!rc && m.solved < 1)
+            rc = lk_error_set(err, LK_ESTATE, -1, NULL, "the mechanism does not assemble");
+        if (!rc && (rc = lk_fab_collide(&f, a, &m, &col)) == 0)
+            rc = lk_fab_assign_layers(&col, a->n_comps, 0, &lay);
+        if (!rc || m.states)
+            lk_motion_release(&m);
+        if (rc && err && !err->code)
+            lk_error_set(err, rc, -1, NULL, "%s", lk_strerror(rc));
+    }
+    if (!rc)
+        rc = lk_export(a, &f, have ? NULL : lay.layer, fmt, eo, out, len, err);
+    lk_fab_layers_release(&lay);
+    lk_fab_collisions_release(&col);
+    lk_fab_release(&f);
+    return rc;
+}

@@ -13,6 +13,7 @@ import http.client
 import json
 import os
 import re
+import struct
 import select
 import shutil
 import signal
@@ -1658,6 +1659,40 @@ def jobs_fair_across_teams():
     finally:
         d.stop()
 
+
+
+@test
+def export_fabrication_files():
+    w = world()
+    ed = w.c["editor"]
+    did = finished_design(ed, w.project, name="fab")
+    base = "/api/v1/designs/%s/export" % did
+    r = ed.get(base + "?format=svg&hole=3&clearance=0.2&sheet=800x600")
+    eq(r.status, 200, "svg status")
+    check(r.headers["content-type"].startswith("image/svg+xml"), "svg type")
+    import xml.etree.ElementTree as ET
+    root = ET.fromstring(r.body)
+    circles = [e for e in root.iter() if e.tag.endswith("circle")]
+    pins = len(expect(ed.get("/api/v1/designs/" + did), 200).json["design"]["assembly"]["pins"])
+    eq(len(circles), 2 * pins, "one hole per pin end")
+    check('filename="fab-step-' in r.headers.get("content-disposition", ""), "file name")
+    r = ed.get(base + "?format=dxf")
+    eq(r.status, 200, "dxf status")
+    check("SECTION" in r.body and "ENTITIES" in r.body, "dxf sections")
+    conn = http.client.HTTPConnection("127.0.0.1", w.d.port, timeout=30)
+    conn.request("GET", base + "?format=stl&thickness=4",
+                 headers={"Authorization": "Bearer " + ed.token})
+    resp = conn.getresponse()
+    data = resp.read()
+    conn.close()
+    eq(resp.status, 200, "stl status")
+    n = struct.unpack("<I", data[80:84])[0]
+    eq(len(data), 84 + 50 * n, "binary STL size")
+    check(n > 100, "triangles")
+    expect(ed.get(base + "?format=pdf"), 400, "invalid_field", "format")
+    expect(ed.get(base + "?format=svg&sheet=big"), 400, "invalid_field", "sheet")
+    expect(ed.get(base + "?format=svg&hole=-1"), 400, "invalid_field", "hole")
+    expect(w.c["outsider"].get(base + "?format=svg"), 404, "not_found")
 
 def main(argv):
     filters = argv[1:]
