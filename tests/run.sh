@@ -30,7 +30,8 @@ suite() {
 }
 
 suite unit "$BUILD/test_unit"
-for s in tests/cli/run.sh tests/http/run.sh tests/fab/run.sh web/test/run.sh; do
+for s in tests/cli/run.sh tests/http/run.sh tests/fab/run.sh tests/faults/run.sh \
+    tests/install/run.sh web/test/run.sh; do
     [ -x "$s" ] || continue
     if [ "$s" = web/test/run.sh ] && [ -n "${LK_SKIP_BROWSER:-}" ]; then
         echo "== $s skipped (LK_SKIP_BROWSER)"

@@ -723,11 +723,16 @@ int http_h_design_candidates(struct http_request *rq)
         return http_error_field(rq, 422, "search_failed", ida ? "a" : "motor", "%s",
                                 err.text[0] ? err.text : lk_strerror(rc));
     }
-    json_t *list = lk_candidates_to_json(&a, &cs, 0, 0);
-    for (size_t i = 0; list && i < json_array_size(list); i++)
-        json_object_set_new(json_array_get(list, i), "index",
-                            json_integer((json_int_t)i));
-    char *text = list ? json_dumps(list, JSON_COMPACT | JSON_REAL_PRECISION(17)) : NULL;
+    /* The answer carries each candidate's motion for the previews; the stored list only
+     * what a commit needs. */
+    json_t *list = lk_candidates_to_json(&a, &cs, 0, 1);
+    json_t *stored = lk_candidates_to_json(&a, &cs, 0, 0);
+    for (size_t i = 0; list && i < json_array_size(list); i++) {
+        json_object_set_new(json_array_get(list, i), "index", json_integer((json_int_t)i));
+        json_object_set_new(json_array_get(stored, i), "index", json_integer((json_int_t)i));
+    }
+    char *text = stored ? json_dumps(stored, JSON_COMPACT | JSON_REAL_PRECISION(17)) : NULL;
+    json_decref(stored);
     json_t *body =
         json_pack("{s:o, s:o, s:I, s:s, s:i, s:i, s:i, s:f, s:o*}", "design",
                   http_id_json(d.id), "step", http_id_json(d.current_step), "version",

@@ -88,6 +88,12 @@ static int safe_path(const char *url)
     for (const char *p = url; *p; p++)
         if ((unsigned char)*p < 0x20)
             return 0;
+    /* The front end's development files are not part of the site. */
+    static const char *const private_prefix[] = {"/node_modules/", "/test/", "/package.json",
+                                                 "/package-lock.json"};
+    for (size_t i = 0; i < sizeof private_prefix / sizeof *private_prefix; i++)
+        if (strncmp(url, private_prefix[i], strlen(private_prefix[i])) == 0)
+            return 0;
     return 1;
 }
 

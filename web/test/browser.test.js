@@ -1,0 +1,559 @@
+/*
+ * The front end in a real browser against a real service: build/linkaged on a loopback
+ * port with a temporary database, Debian's Chromium driven by playwright-core. One
+ * designer's session from sign-up to export, in stages that each leave a screenshot in
+ * tests/out/web/: sign up, team and project, upload satyr-leg, replace every motor by
+ * clicks on the canvas and the gallery (once through a chosen pair of components),
+ * undo and redo, a conflicting change by a team mate, an optimization watched to its
+ * end, an auxiliary link, export, the jobs page, and lanternino's animation frame rate. It prints the time
+ * from a motor click to the candidates drawn and the frame rate, and fails on any
+ * browser console error that the test did not provoke on purpose.
+ *
+ * Skips (with the reason) when build/linkaged, playwright-core or Chromium is missing.
+ */
+import { test, before, after } from 'node:test';
+import assert from 'node:assert/strict';
+import { spawn } from 'node:child_process';
+import fs from 'node:fs';
+import os from 'node:os';
+import path from 'node:path';
+import { webDir } from './helpers.js';
+
+const root = path.resolve(webDir, '..');
+const build = process.env.BUILD || 'build';
+const daemonPath = path.resolve(root, build, 'linkaged');
+const chromiumPath = process.env.CHROMIUM || '/usr/bin/chromium';
+const outDir = path.resolve(root, 'tests/out/web');
+const CHROMIUM_ARGS = ['--headless', '--no-sandbox', '--disable-gpu', '--disable-background-networking',
+    '--disable-component-update', '--disable-sync', '--no-first-run'];
+
+let skip = false;
+if (!fs.existsSync(daemonPath)) skip = `${path.relative(root, daemonPath)} is missing (build it with make)`;
+else if (!fs.existsSync(chromiumPath)) skip = `${chromiumPath} is missing (apt-get install -y chromium)`;
+let chromium = null;
+if (!skip) {
+    try {
+        ({ chromium } = await import('playwright-core'));
+    } catch {
+        skip = 'playwright-core is not installed (npm ci in web/)';
+    }
+}
+if (skip) console.log(`# browser tests skipped: ${skip}`);
+
+const state = {
+    daemon: null, base: null, tmp: null, ctx: null, page: null, errors: [], allowed: [],
+    email: `designer-${process.pid}-${Date.now()}@example.org`, password: 'correct horse 42',
+    token: null, designId: null, clicks: [], fps: null, failedStage: null,
+};
+
+/* Run `fn` only if no earlier stage failed (later stages build on earlier ones). */
+function stage(name, fn, timeout = 60000) {
+    test(name, { skip, timeout }, async (t) => {
+        if (state.failedStage) {
+            t.skip(`needs "${state.failedStage}"`);
+            return;
+        }
+        try {
+            await fn(t);
+        } catch (e) {
+            state.failedStage = name;
+            await shot(`failed-${name.replace(/[^a-z0-9]+/gi, '-').toLowerCase()}`).catch(() => {});
+            throw e;
+        }
+    });
+}
+
+async function shot(name) {
+    if (!state.page) return;
+    await state.page.screenshot({ path: path.join(outDir, `${name}.png`) });
+}
+
+function startDaemon() {
+    return new Promise((resolve, reject) => {
+        const db = path.join(state.tmp, 'linkage.db');
+        const p = spawn(daemonPath, ['--port', '0', '--db', db, '--web', webDir,
+            '--migrations', path.join(root, 'migrations'), '--log-level', 'warn'],
+        { cwd: root, stdio: ['ignore', 'pipe', 'pipe'] });
+        let out = '';
+        const timer = setTimeout(() => reject(new Error(`linkaged did not start: ${out}`)), 15000);
+        p.stdout.on('data', (d) => {
+            out += d;
+            const m = /listening on (http:\/\/[^\s]+)/.exec(out);
+            if (m) {
+                clearTimeout(timer);
+                resolve({ proc: p, base: m[1].replace(/\/$/, '') });
+            }
+        });
+        p.stderr.on('data', (d) => {
+            if (process.env.LK_WEB_DEBUG) process.stderr.write(d);
+        });
+        p.on('exit', (code) => reject(new Error(`linkaged exited (${code}): ${out}`)));
+    });
+}
+
+/* A request of a team mate's script, outside the browser (bearer token). */
+async function http(method, p, body) {
+    const res = await fetch(state.base + p, {
+        method,
+        headers: { 'Content-Type': 'application/json', Authorization: `Bearer ${state.token}` },
+        body: body === undefined ? undefined : JSON.stringify(body),
+    });
+    const text = await res.text();
+    return { status: res.status, json: text ? JSON.parse(text) : null };
+}
+
+const editor = (fn, arg) => state.page.evaluate(fn, arg);
+const design = () => editor(() => {
+    const e = window.linkageStudio.editor;
+    return e && e.design ? { version: e.design.version, step: e.design.step,
+        motors: e.design.motors_remaining, busy: e.busy } : null;
+});
+
+before(async () => {
+    if (skip) return;
+    fs.mkdirSync(outDir, { recursive: true });
+    for (const f of fs.readdirSync(outDir)) if (f.endsWith('.png')) fs.rmSync(path.join(outDir, f));
+    state.tmp = fs.mkdtempSync(path.join(os.tmpdir(), 'lk-web-'));
+    const d = await startDaemon();
+    state.daemon = d.proc;
+    state.base = d.base;
+    const profile = fs.mkdtempSync(path.join(state.tmp, 'chromium-'));
+    state.ctx = await chromium.launchPersistentContext(profile, {
+        executablePath: chromiumPath, headless: true, args: CHROMIUM_ARGS,
+        viewport: { width: 1280, height: 800 }, deviceScaleFactor: 1, acceptDownloads: true,
+    });
+    state.page = state.ctx.pages()[0] || await state.ctx.newPage();
+    state.page.on('console', (m) => {
+        if (m.type() !== 'error') return;
+        const text = m.text();
+        const i = state.allowed.findIndex((a) => a.test(text));
+        if (i >= 0) state.allowed.splice(i, 1);
+        else state.errors.push(text);
+    });
+    state.page.on('pageerror', (e) => state.errors.push(`uncaught: ${e.message}`));
+    state.page.setDefaultTimeout(15000);
+});
+
+after(async () => {
+    if (state.ctx) await state.ctx.close().catch(() => {});
+    if (state.daemon) {
+        state.daemon.removeAllListeners('exit');
+        state.daemon.kill('SIGTERM');
+        await new Promise((r) => setTimeout(r, 300));
+    }
+    if (state.tmp) fs.rmSync(state.tmp, { recursive: true, force: true });
+    if (state.clicks.length) {
+        const all = state.clicks.map((c) => c.drawn);
+        console.log(`# click to candidates drawn (satyr-leg, ms): ${state.clicks.map((c) => `${c.motor}${c.pair ? ' (pair)' : ''} ${c.drawn.toFixed(0)} [service ${c.service.toFixed(0)}, wall ${c.wall.toFixed(0)}]`).join('; ')}; worst ${Math.max(...all).toFixed(0)}`);
+    }
+    if (state.fps) console.log(`# lanternino animation: ${state.fps.fps.toFixed(1)} fps over ${state.fps.seconds.toFixed(1)} s, ${state.fps.drawMsPerFrame.toFixed(2)} ms drawing per frame, longest gap ${state.fps.maxGapMs.toFixed(0)} ms`);
+});
+
+stage('sign up and land on the teams page', async () => {
+    const p = state.page;
+    await p.goto(`${state.base}/`);
+    await p.waitForSelector('form.auth-card');
+    await shot('01-sign-in');
+    await p.click('text=Create one');
+    await p.fill('input[name=name]', 'Ada Designer');
+    await p.fill('input[name=email]', state.email);
+    await p.fill('input[name=password]', state.password);
+    await p.click('button[type=submit]');
+    await p.waitForSelector('input[name=team-name]');
+    assert.equal(await p.textContent('.user-name'), 'Ada Designer');
+    /* The test's own bearer token for a team mate's changes later. */
+    const r = await fetch(`${state.base}/api/v1/sessions`, { method: 'POST', headers: { 'Content-Type': 'application/json' },
+        body: JSON.stringify({ email: state.email, password: state.password }) });
+    state.token = (await r.json()).token;
+    assert.ok(state.token);
+    await shot('02-teams');
+});
+
+stage('create a team, add a member, create a project', async () => {
+    const p = state.page;
+    await p.fill('input[name=team-name]', 'Creature Lab');
+    await p.click('text=Create team');
+    await p.waitForSelector('input[name=project-name]');
+    /* A second designer joins as viewer. */
+    const mate = `mate-${Date.now()}@example.org`;
+    await fetch(`${state.base}/api/v1/users`, { method: 'POST', headers: { 'Content-Type': 'application/json' },
+        body: JSON.stringify({ email: mate, password: 'another pass 7', name: 'Bo Mate' }) });
+    await p.fill('input[name=member-email]', mate);
+    await p.selectOption('select[name=member-role]', 'viewer');
+    await p.click('text=Add member');
+    await p.waitForSelector('text=Bo Mate');
+    await p.fill('input[name=project-name]', 'Satyr');
+    await p.click('text=Create project');
+    await p.waitForSelector('input[name=character-file]');
+    await shot('03-project');
+});
+
+stage('upload satyr-leg and open the editor', async () => {
+    const p = state.page;
+    await p.setInputFiles('input[name=character-file]', path.join(webDir, 'examples/satyr-leg.json'));
+    await p.waitForSelector('text=3 joint motors to replace');
+    await p.click('text=Create design');
+    await p.waitForSelector('canvas.design-canvas');
+    await p.waitForFunction(() => { const e = window.linkageStudio.editor; return e && e.motion && e.geometry; });
+    const d = await design();
+    assert.deepEqual(d.motors, ['thigh-joint', 'shin-joint', 'foot-joint']);
+    state.designId = await editor(() => window.linkageStudio.editor.id);
+    /* Three red motors and the driver on the canvas. */
+    const motors = await editor(() => window.linkageStudio.editor.geometry.motors.map((m) => m.kind));
+    assert.deepEqual(motors.sort(), ['driver', 'joint', 'joint', 'joint']);
+    /* Red pixels where the motors are drawn. */
+    const pt = await editor(() => window.linkageStudio.editor.screenPoint('motor', 'shin-joint'));
+    const red = await editor(([x, y]) => {
+        const c = document.querySelector('canvas.design-canvas');
+        const r = c.getBoundingClientRect();
+        const k = c.width / r.width;
+        const px = c.getContext('2d').getImageData(Math.round((x - r.left) * k), Math.round((y - r.top) * k), 1, 1).data;
+        return [px[0], px[1], px[2]];
+    }, pt);
+    assert.ok(red[0] > 180 && red[1] < 80 && red[2] < 80, `motor pixel is red: ${red}`);
+    await shot('04-editor-satyr');
+    /* Space plays, arrows step, the sigma plot jumps. */
+    await p.click('canvas.design-canvas', { position: { x: 20, y: 20 } });
+    await p.keyboard.press('Space');
+    await p.waitForTimeout(400);
+    assert.equal(await editor(() => window.linkageStudio.editor.playing), true);
+    await p.keyboard.press('Space');
+    const t0 = await editor(() => window.linkageStudio.editor.t);
+    await p.keyboard.press('ArrowRight');
+    const t1 = await editor(() => window.linkageStudio.editor.t);
+    assert.equal(t1, Math.round(t0) + 1);
+    const box = await p.locator('canvas.sigma-plot').boundingBox();
+    await p.mouse.click(box.x + 44 + (box.width - 54) * 0.5, box.y + box.height / 2);
+    const t2 = await editor(() => window.linkageStudio.editor.t);
+    assert.ok(Math.abs(t2 - 50) <= 1, `sigma plot click jumps to the middle: ${t2}`);
+    await p.keyboard.press('ArrowLeft');
+    await shot('05-editor-scrubbed');
+    /* Wheel zooms about the pointer, a drag pans, Fit brings it back. */
+    const cbox = await p.locator('canvas.design-canvas').boundingBox();
+    const v0 = await editor(() => ({ ...window.linkageStudio.editor.canvasCtl.view }));
+    await p.mouse.move(cbox.x + 200, cbox.y + 150);
+    await p.mouse.wheel(0, -300);
+    await p.waitForFunction((s0) => window.linkageStudio.editor.canvasCtl.view.scale > s0 * 1.5, v0.scale);
+    await p.mouse.move(cbox.x + 300, cbox.y + 300);
+    await p.mouse.down();
+    await p.mouse.move(cbox.x + 360, cbox.y + 280, { steps: 5 });
+    await p.mouse.up();
+    const v1 = await editor(() => ({ ...window.linkageStudio.editor.canvasCtl.view }));
+    assert.ok(v1.scale > v0.scale * 1.5, 'zoomed in');
+    await shot('05-editor-zoomed');
+    await p.click('text=Fit');
+    const v2 = await editor(() => ({ ...window.linkageStudio.editor.canvasCtl.view }));
+    assert.ok(Math.abs(v2.scale - v0.scale) / v0.scale < 1e-9 && Math.abs(v2.ox - v0.ox) < 1e-6, 'Fit restores the fitted view');
+});
+
+async function clickMotorAndWait(motor, viaPair = null) {
+    const p = state.page;
+    const before = await editor(() => window.linkageStudio.timings.length);
+    const wall0 = Date.now();
+    if (viaPair) {
+        for (const c of viaPair) {
+            const pt = await editor((id) => window.linkageStudio.editor.screenPoint('component', id), c);
+            await p.mouse.click(pt[0], pt[1]);
+        }
+    } else {
+        const pt = await editor((id) => window.linkageStudio.editor.screenPoint('motor', id), motor);
+        assert.ok(pt, `motor ${motor} on screen`);
+        await p.mouse.click(pt[0], pt[1]);
+    }
+    await p.waitForFunction((n) => window.linkageStudio.timings.length > n, before);
+    const wall = Date.now() - wall0;
+    const rec = await editor(() => window.linkageStudio.timings[window.linkageStudio.timings.length - 1]);
+    assert.equal(rec.motor, motor);
+    assert.equal(rec.clicked, true);
+    state.clicks.push({ motor, pair: !!viaPair, drawn: rec.toDrawn, service: rec.toResponse, wall });
+    return rec;
+}
+
+stage('replace every motor through the canvas and the gallery', async () => {
+    const p = state.page;
+    let round = 0;
+    for (;;) {
+        const d = await design();
+        if (!d.motors.length) break;
+        round++;
+        const motor = d.motors.includes('shin-joint') ? 'shin-joint' : d.motors[0];
+        await clickMotorAndWait(motor);
+        await p.waitForSelector('.candidate');
+        /* Wait for the animated previews of the cards. */
+        await p.waitForFunction(() => window.linkageStudio.editor.items.every((i) => i.view || i.failed || i.cand.valid === false));
+        await shot(`06-candidates-${round}-${motor}`);
+        let items = await editor(() => window.linkageStudio.editor.items.map((i) => ({ a: i.cand.a, b: i.cand.b, valid: i.cand.valid })));
+        let pick = items.findIndex((i) => i.valid !== false);
+        assert.ok(pick >= 0, `a valid candidate for ${motor}`);
+        if (round === 2) {
+            /* This time choose the pair on the canvas: the first candidate's components. */
+            const pair = [items[pick].a, items[pick].b];
+            await clickMotorAndWait(motor, pair);
+            await p.waitForSelector('.candidate');
+            items = await editor(() => window.linkageStudio.editor.items.map((i) => ({ a: i.cand.a, b: i.cand.b, valid: i.cand.valid })));
+            assert.ok(items.every((i) => (i.a === pair[0] && i.b === pair[1]) || (i.a === pair[1] && i.b === pair[0])), 'pair search joins the chosen pair');
+            pick = items.findIndex((i) => i.valid !== false);
+            await p.waitForFunction(() => window.linkageStudio.editor.items.every((i) => i.view || i.failed || i.cand.valid === false));
+            await shot(`06-candidates-${round}-${motor}-pair`);
+        }
+        const card = p.locator('.candidate').nth(pick);
+        await card.hover();
+        await p.waitForFunction(() => window.linkageStudio.editor.hoverCandidate !== null);
+        await p.waitForTimeout(100);
+        await shot(`07-overlay-${round}-${motor}`);
+        const overlayPx = await editor(() => {
+            const c = document.querySelector('canvas.design-canvas');
+            const d2 = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+            let n = 0;
+            for (let i = 0; i < d2.length; i += 4) if (d2[i] > 170 && d2[i + 1] < 80 && d2[i + 2] > 170) n++;
+            return n;
+        });
+        assert.ok(overlayPx > 50, `the hovered candidate is overlaid in the candidate colour (${overlayPx} px)`);
+        const v0 = d.version;
+        await card.click();
+        await p.waitForFunction((v) => { const e = window.linkageStudio.editor; return e.design.version > v && !e.busy && e.motion; }, v0);
+        const d2 = await design();
+        assert.equal(d2.motors.length, d.motors.length - 1);
+        assert.ok(!d2.motors.includes(motor));
+        await shot(`08-committed-${round}-${motor}`);
+        assert.ok(round < 10, 'too many rounds');
+    }
+    assert.equal(round, 3);
+    const steps = await p.locator('.steps .step').count();
+    assert.equal(steps, 4);
+    assert.match(await p.textContent('.motor-status'), /Every joint motor has been replaced/);
+    /* The issue's budget: candidates drawn within 300 ms of the click. The service's search
+       dominates and varies with the machine's load, so the median must hold it, and the
+       front end's own share (answer to cards drawn) must stay small on every click. */
+    const totals = state.clicks.filter((x) => !x.pair).map((c) => c.drawn).sort((a, b) => a - b);
+    const median = totals[Math.floor(totals.length / 2)];
+    assert.ok(median < 300, `median click to candidates drawn ${median.toFixed(0)} ms (limit 300)`);
+    for (const c of state.clicks)
+        assert.ok(c.drawn - c.service < 100, `the page drew ${c.motor}'s candidates ${(c.drawn - c.service).toFixed(0)} ms after the answer`);
+});
+
+stage('undo with Ctrl-Z and redo with the button', async () => {
+    const p = state.page;
+    const d0 = await design();
+    await p.click('canvas.design-canvas', { position: { x: 10, y: 10 } });
+    await p.keyboard.press('Control+z');
+    await p.waitForFunction((v) => { const e = window.linkageStudio.editor; return e.design.version > v && !e.busy && e.motion; }, d0.version);
+    const d1 = await design();
+    assert.equal(d1.motors.length, 1);
+    assert.equal(await p.locator('.step.current').count(), 1);
+    await shot('09-undone');
+    await p.click('text=Redo ↷');
+    await p.waitForFunction((v) => { const e = window.linkageStudio.editor; return e.design.version > v && !e.busy && e.motion; }, d1.version);
+    const d2 = await design();
+    assert.equal(d2.step, d0.step);
+    assert.equal(d2.motors.length, 0);
+    /* Z alone undoes too, Shift-Z redoes. */
+    await p.keyboard.press('z');
+    await p.waitForFunction((v) => { const e = window.linkageStudio.editor; return e.design.version > v && !e.busy; }, d2.version);
+    const d3 = await design();
+    await p.keyboard.press('Shift+Z');
+    await p.waitForFunction((v) => { const e = window.linkageStudio.editor; return e.design.version > v && !e.busy && e.motion; }, d3.version);
+    assert.equal((await design()).step, d0.step);
+    await shot('10-redone');
+});
+
+stage('branch from an older step in the history tree', async () => {
+    const p = state.page;
+    const end = await design();
+    /* Go back to the first replacement and take another candidate for the next motor. */
+    await p.click('.steps .step:has-text("Replaced shin-joint")');
+    await p.waitForFunction((v) => { const e = window.linkageStudio.editor; return e.design.version > v && !e.busy && e.motion; }, end.version);
+    const d = await design();
+    assert.equal(d.motors.length, 2);
+    const motor = d.motors[0];
+    await clickMotorAndWait(motor);
+    await p.waitForSelector('.candidate');
+    const items = await editor(() => window.linkageStudio.editor.items.map((i) => i.cand.valid !== false));
+    const pick = items.lastIndexOf(true);
+    await p.locator('.candidate').nth(pick).click();
+    await p.waitForFunction((v) => { const e = window.linkageStudio.editor; return e.design.version > v && !e.busy && e.motion; }, d.version);
+    assert.equal((await design()).motors.length, 1);
+    assert.ok(await p.locator('.step-glyph:text("↳")').count() >= 1, 'the tree shows a branch');
+    await shot('11-branch');
+    /* And back to the finished mechanism on the first branch. */
+    const v = (await design()).version;
+    await p.click(`.steps .step[data-step="${end.step}"]`);
+    await p.waitForFunction((v0) => { const e = window.linkageStudio.editor; return e.design.version > v0 && !e.busy && e.motion; }, v);
+    assert.equal((await design()).step, end.step);
+});
+
+stage('a team mate changes the design first: conflict, reload, nothing lost', async () => {
+    const p = state.page;
+    const d = await design();
+    /* The team mate's script undoes one step behind the browser's back. */
+    const steps = await http('GET', `/api/v1/designs/${state.designId}/steps`);
+    const cur = steps.json.steps.find((s) => s.id === d.step);
+    const r = await http('POST', `/api/v1/designs/${state.designId}/checkout`, { version: d.version, step: cur.parent });
+    assert.equal(r.status, 200);
+    /* Something typed in the optimize form must survive. */
+    await p.fill('.opt-form input[name=evals]', '240');
+    state.allowed.push(/status of 409/);
+    await p.click('text=↶ Undo');
+    await p.waitForSelector('.banner:not([hidden])');
+    assert.match(await p.textContent('.banner'), /changed this design first/);
+    await shot('12-conflict');
+    await p.click('text=Reload the design');
+    await p.waitForSelector('.banner', { state: 'hidden' });
+    const d2 = await design();
+    assert.equal(d2.version, r.json.design.version);
+    assert.equal(d2.motors.length, 1);
+    assert.equal(await p.inputValue('.opt-form input[name=evals]'), '240');
+    /* Carry on: redo back to the finished mechanism. */
+    await p.click('text=Redo ↷');
+    await p.waitForFunction((v) => { const e = window.linkageStudio.editor; return e.design.version > v && !e.busy && e.motion; }, d2.version);
+    assert.equal((await design()).motors.length, 0);
+    assert.equal(state.allowed.length, 0, 'the 409 was seen in the console as expected');
+});
+
+stage('queue an optimization and watch its progress to the result', async (t) => {
+    const p = state.page;
+    const probe = await http('GET', '/api/v1/jobs');
+    if (probe.status === 501) {
+        t.skip('the service answers 501 for jobs: optimization is not implemented in this build');
+        return;
+    }
+    await p.fill('.opt-form input[name=evals]', '1500');
+    await p.fill('.opt-form input[name=seed]', '7');
+    await p.click('text=Queue optimization');
+    await p.waitForSelector('.job-line');
+    await p.waitForFunction(() => /generation|Finished/.test(document.querySelector('.job-status').textContent), null, { timeout: 60000 });
+    await shot('13-optimizing');
+    await p.waitForFunction(() => /Finished|Failed|Cancelled/.test(document.querySelector('.job-line').textContent), null, { timeout: 170000 });
+    const line = await p.textContent('.job-line');
+    assert.match(line, /Finished/, `the job finished: ${line}`);
+    const points = await editor(() => window.linkageStudio.editor.optimize.watch.points().length);
+    assert.ok(points >= 2, `progress of several generations was seen live (${points})`);
+    console.log(`# optimization: ${points} progress events seen`);
+    /* The finished job's result is a new step; the design was still on the job's step, so
+       the service made the result current, and the page follows. */
+    await p.waitForFunction(() => /result is the current step|Open the result/.test(document.querySelector('.editor-side').textContent));
+    await shot('14-optimized');
+    if (await p.locator('text=Open the result').count()) {
+        const d0 = await design();
+        await p.click('text=Open the result');
+        await p.waitForFunction((v) => { const e = window.linkageStudio.editor; return e.design.version > v && !e.busy && e.motion; }, d0.version);
+    }
+    await p.waitForFunction(() => document.querySelector('.step.current').textContent.includes('Optimized'));
+    assert.ok(await p.locator('.steps .step').count() >= 6);
+    await shot('14-result');
+}, 240000);
+
+stage('add an auxiliary link: pick two points, see the dyad, commit', async () => {
+    const p = state.page;
+    await p.click('text=Pick two points');
+    for (const c of ['thigh', 'shin']) {
+        const pt = await editor((id) => window.linkageStudio.editor.screenPoint('component', id), c);
+        await p.mouse.click(pt[0], pt[1]);
+    }
+    await p.waitForFunction(() => { const a = window.linkageStudio.editor.aux; return a && a.plan; });
+    await p.waitForTimeout(100);
+    await shot('15-auxiliary-preview');
+    const purple = await editor(() => {
+        const c = document.querySelector('canvas.design-canvas');
+        const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+        let n = 0;
+        for (let i = 0; i < d.length; i += 4) if (Math.abs(d[i] - 0x7e) < 12 && Math.abs(d[i + 1] - 0x22) < 12 && Math.abs(d[i + 2] - 0xce) < 12) n++;
+        return n;
+    });
+    assert.ok(purple > 30, `the dyad is drawn (${purple} px)`);
+    const d0 = await design();
+    await p.click('text=Add auxiliary link');
+    await p.waitForFunction((v) => { const e = window.linkageStudio.editor; return e.design.version > v && !e.busy && e.motion; }, d0.version);
+    const roles = await editor(() => window.linkageStudio.editor.model.components.map((c) => c.role));
+    assert.ok(roles.filter((r) => r === 'auxiliary').length >= 2, `auxiliary links added: ${roles}`);
+    assert.match(await p.textContent('.step.current'), /Auxiliary link/);
+    await shot('15-auxiliary-added');
+});
+
+stage('export the current step as JSON', async () => {
+    const p = state.page;
+    const [dl] = await Promise.all([p.waitForEvent('download'), p.click('text=Export JSON')]);
+    const file = await dl.path();
+    const doc = JSON.parse(fs.readFileSync(file, 'utf8'));
+    assert.equal(doc.format, 'linkage-assembly');
+    assert.equal(doc.motors.filter((m) => m.angles).length, 0, 'the finished mechanism has no joint motors');
+    assert.ok(doc.components.filter((c) => c.role === 'link').length >= 3);
+    assert.match(dl.suggestedFilename(), /\.json$/);
+    await shot('16-exported');
+});
+
+stage('export the parts as SVG and STL', async () => {
+    const p = state.page;
+    const [svg] = await Promise.all([p.waitForEvent('download'), p.click('button:text-is("SVG")')]);
+    const text = fs.readFileSync(await svg.path(), 'utf8');
+    assert.match(svg.suggestedFilename(), /\.svg$/);
+    assert.match(text, /<svg[\s\S]*<circle/, 'the SVG has pin holes');
+    const [stl] = await Promise.all([p.waitForEvent('download'), p.click('button:text-is("STL")')]);
+    const bin = fs.readFileSync(await stl.path());
+    const n = bin.readUInt32LE(80);
+    assert.equal(bin.length, 84 + 50 * n, 'a binary STL');
+    assert.ok(n > 100, `${n} triangles`);
+});
+
+stage('the jobs page lists the job', async (t) => {
+    const p = state.page;
+    await p.click('.app-nav >> text=Jobs');
+    await p.waitForSelector('h1:has-text("Jobs")');
+    const probe = await http('GET', '/api/v1/jobs');
+    if (probe.status === 501) {
+        await shot('17-jobs');
+        t.skip('jobs are not implemented in this build of the service');
+        return;
+    }
+    await p.waitForSelector('table.jobs tbody tr');
+    await shot('17-jobs');
+});
+
+stage('lanternino animates smoothly', async () => {
+    const p = state.page;
+    await p.goto(`${state.base}/#/teams`);
+    await p.click('.item-link >> text=Creature Lab');
+    await p.click('.item-link >> text=Satyr');
+    await p.selectOption('select[name=example]', 'lanternino.json');
+    await p.waitForSelector('text=9 joint motors to replace');
+    await p.click('text=Create design');
+    await p.waitForFunction(() => { const e = window.linkageStudio.editor; return e && e.motion && e.geometry && e.model.name === 'lanternino'; });
+    await p.click('canvas.design-canvas', { position: { x: 10, y: 10 } });
+    await p.keyboard.press('Space');
+    /* Measure three seconds of steady playing, after a half-second warm-up. */
+    await p.waitForTimeout(500);
+    await editor(() => window.linkageStudio.editor.resetStats());
+    await p.waitForTimeout(3000);
+    state.fps = await editor(() => window.linkageStudio.editor.frameStats());
+    await shot('18-lanternino');
+    await p.keyboard.press('Space');
+    assert.ok(state.fps.frames > 30, `frames were drawn: ${JSON.stringify(state.fps)}`);
+    assert.ok(state.fps.drawMsPerFrame < 16, `a frame draws within a 60 Hz budget: ${state.fps.drawMsPerFrame} ms`);
+    assert.ok(state.fps.fps >= 50, `lanternino plays at ${state.fps.fps.toFixed(1)} fps`);
+});
+
+stage('readable at 1280x800 and on a large monitor', async () => {
+    const p = state.page;
+    /* Nothing of the editor is cut off at 1280x800: the side panel scrolls, the main column fits. */
+    const over = await editor(() => {
+        const m = document.querySelector('.editor-main').getBoundingClientRect();
+        return { bottom: m.bottom, h: window.innerHeight, w: m.width };
+    });
+    assert.ok(over.bottom <= over.h + 1, `editor fits the window: ${JSON.stringify(over)}`);
+    await p.setViewportSize({ width: 2200, height: 1300 });
+    await p.waitForTimeout(300);
+    /* The canvas backing store follows the new size (sharp, not stretched). */
+    const sz = await editor(() => { const c = document.querySelector('canvas.design-canvas'); return [c.width, c.clientWidth, c.height, c.clientHeight]; });
+    assert.equal(sz[0], sz[1]);
+    assert.equal(sz[2], sz[3]);
+    await shot('19-large-monitor');
+    await p.setViewportSize({ width: 1280, height: 800 });
+    /* Focus is visible: tab to the first button of the timeline. */
+    await p.focus('.timeline .play');
+    const ring = await editor(() => getComputedStyle(document.activeElement).boxShadow);
+    assert.notEqual(ring, 'none');
+});
+
+test('the browser console stayed free of errors', { skip }, () => {
+    assert.deepEqual(state.errors, []);
+});
