@@ -78,6 +78,74 @@ static void eval_population(struct pool *p, int threads)
         pthread_join(tid[t], NULL);
 }
 
+/*
+ * The starting step size. Tightly coupled mechanisms (lanternino) lock for nearly every
+ * pin moved by 5% of L, and a CMA-ES whose whole first population is penalised learns
+ * nothing. So a probe of PROBE_N Gaussian points (own seeded generator, evaluated like a
+ * population, so independent of threads) halves sigma until at least half of them move
+ * validly, down to PROBE_MIN. The probe's evaluations are not counted in the budget.
+ */
+#define PROBE_N 16
+#define PROBE_MIN 1e-4
+
+static double probe_normal(uint64_t *st)
+{
+    double u1, u2;
+    do {
+        *st += 0x9E3779B97F4A7C15ull;
+        uint64_t z = *st;
+        z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+        z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+        z ^= z >> 31;
+        u1 = (double)(z >> 11) * (1.0 / 9007199254740992.0);
+        *st += 0x9E3779B97F4A7C15ull;
+        z = *st;
+        z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+        z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+        z ^= z >> 31;
+        u2 = (double)(z >> 11) * (1.0 / 9007199254740992.0);
+    } while (u1 <= 0);
+    return sqrt(-2 * log(u1)) * cos(2 * M_PI * u2);
+}
+
+static int probe_sigma(struct pool *pool, int threads, const double *x0, const double *lo,
+                       const double *hi, int n, uint64_t seed, double *sigma)
+{
+    double *pts = malloc(sizeof(double) * PROBE_N * (size_t)n);
+    double *fit = malloc(sizeof(double) * PROBE_N);
+    struct lk_objective_terms *terms = malloc(sizeof *terms * PROBE_N);
+    if (!pts || !fit || !terms) {
+        free(pts);
+        free(fit);
+        free(terms);
+        return LK_ENOMEM;
+    }
+    uint64_t st = seed ^ 0x70726f6265ull; /* "probe" */
+    for (; *sigma > PROBE_MIN; *sigma *= 0.5) {
+        for (int k = 0; k < PROBE_N; k++)
+            for (int i = 0; i < n; i++) {
+                double v = x0[i] + *sigma * probe_normal(&st);
+                pts[(size_t)k * n + i] = fmin(hi[i], fmax(lo[i], v));
+            }
+        struct pool p = *pool;
+        p.pop = pts;
+        p.fit = fit;
+        p.terms = terms;
+        p.lambda = PROBE_N;
+        atomic_store(&p.failed, 0);
+        eval_population(&p, threads);
+        int valid = 0;
+        for (int k = 0; k < PROBE_N; k++)
+            valid += terms[k].valid;
+        if (2 * valid >= PROBE_N)
+            break;
+    }
+    free(pts);
+    free(fit);
+    free(terms);
+    return 0;
+}
+
 #define MAGIC 0x524f4b4cu /* "LKOR" */
 struct blob_head {
     uint32_t magic, version;
@@ -142,9 +210,15 @@ int lk_optrun(const struct lk_assembly *mech, const struct lk_target *target,
             goto fail;
     if ((rc = lk_evaluate(pool.ev[0], x0, &res->before)))
         goto nomem;
+    double sigma0 = opt->sigma0 > 0 ? opt->sigma0 : 0.05;
+    if (!opt->resume) {
+        rc = probe_sigma(&pool, threads, x0, lo, hi, n, opt->seed, &sigma0);
+        if (rc)
+            goto nomem;
+    }
     struct lk_cmaes_params cp = {.dim = n,
                                  .x0 = x0,
-                                 .sigma0 = opt->sigma0 > 0 ? opt->sigma0 : 0.05,
+                                 .sigma0 = sigma0,
                                  .lambda = opt->lambda,
                                  .seed = opt->seed,
                                  .lower = lo,
