@@ -44,7 +44,7 @@ UNIT    := $(BUILD)/test_unit
 
 PREFIX  ?= /usr/local
 
-.PHONY: all deps deps-test deps-bench run test check bench clean install
+.PHONY: all deps deps-test deps-bench run test check bench clean install test-slurm faults
 all: deps $(LIBLK) $(LIBLKIO) $(LINKAGE) $(if $(DAEMON_SRC),$(DAEMON)) $(UNIT)
 
 deps:
@@ -88,6 +88,14 @@ check: test
 	@if nm -u $(LIBLK) | grep -E 'json_|MHD_|sqlite3_|uv_|printf$$|fopen|exit$$' ; then \
 	    echo "check: liblk.a references I/O symbols (above)"; exit 1; fi
 	@echo "check: liblk.a is free of I/O"
+
+# Jobs on a real single-node Slurm (root: installs slurm-wlm and munge, starts them).
+test-slurm: all
+	@BUILD=$(BUILD) tests/slurm/run.sh
+
+# The kill -9 fault test at full size: 50 kills over 20 jobs.
+faults: all
+	@BUILD=$(BUILD) python3 tests/faults/kill9.py --kills 50 --jobs 20 --evals 300
 
 bench: deps-bench all $(BUILD)/bench_core
 	OPENBLAS_NUM_THREADS=1 $(BUILD)/bench_core

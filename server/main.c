@@ -39,6 +39,9 @@ struct config {
     long timeout;
     long grace;
     int log_level;
+    const char *executor;
+    const char *slurm_partition, *slurm_api_url, *slurm_sbatch, *slurm_linkage;
+    long slurm_cpus, slurm_max_jobs, slurm_poll;
 };
 
 static const char usage[] =
@@ -66,6 +69,22 @@ static const char usage[] =
     "  --shutdown-grace S     time requests in flight get at shutdown, seconds\n"
     "                         (LINKAGED_SHUTDOWN_GRACE, 10)\n"
     "  --log-level L          error, warn, info or debug (LINKAGED_LOG_LEVEL, info)\n"
+    "  --executor E           where optimization jobs run: local (worker threads) or\n"
+    "                         slurm (one sbatch batch run per job; docs/DEPLOY.md)\n"
+    "                         (LINKAGED_EXECUTOR, default local)\n"
+    "  --slurm-partition P    partition of the batch runs (LINKAGED_SLURM_PARTITION,\n"
+    "                         default: the cluster's default partition)\n"
+    "  --slurm-api-url URL    how batch runs reach this daemon, http only\n"
+    "                         (LINKAGED_SLURM_API_URL, default http://BIND:PORT, the\n"
+    "                         host name for a wildcard BIND)\n"
+    "  --slurm-sbatch PATH    the sbatch program; squeue, scancel and scontrol are taken\n"
+    "                         from its directory (LINKAGED_SLURM_SBATCH, default sbatch)\n"
+    "  --slurm-linkage PATH   the linkage program on the compute nodes\n"
+    "                         (LINKAGED_SLURM_LINKAGE, default: the one next to linkaged)\n"
+    "  --slurm-cpus N         CPUs per batch run, its evaluation threads\n"
+    "                         (LINKAGED_SLURM_CPUS, default 1)\n"
+    "  --slurm-max-jobs N     batch runs in flight at most (LINKAGED_SLURM_MAX_JOBS, 64)\n"
+    "  --slurm-poll S         seconds between squeue calls (LINKAGED_SLURM_POLL, 15)\n"
     "  --self-test            check built-in invariants (SHA-256, routes) and exit\n"
     "  --help                 this text\n"
     "\n"
@@ -200,6 +219,46 @@ static int self_test(void)
 /* Main                                                                                 */
 /* ------------------------------------------------------------------------------------ */
 
+/* True when `prog` names an executable file, or one is found in PATH. */
+static int find_program(const char *prog)
+{
+    if (strchr(prog, '/'))
+        return access(prog, X_OK) == 0;
+    const char *path = getenv("PATH");
+    if (!path)
+        path = "/usr/local/bin:/usr/bin:/bin";
+    char buf[PATH_MAX];
+    for (const char *p = path; *p;) {
+        const char *c = strchr(p, ':');
+        size_t n = c ? (size_t)(c - p) : strlen(p);
+        snprintf(buf, sizeof buf, "%.*s/%s", (int)n, n ? p : ".", prog);
+        if (access(buf, X_OK) == 0)
+            return 1;
+        if (!c)
+            break;
+        p = c + 1;
+    }
+    return 0;
+}
+
+/* The linkage program next to this one (`buf`), or "linkage" from PATH. */
+static const char *default_linkage(char *buf, size_t n)
+{
+    char self[PATH_MAX];
+    ssize_t k = readlink("/proc/self/exe", self, sizeof self - 1);
+    if (k > 0) {
+        self[k] = '\0';
+        char *slash = strrchr(self, '/');
+        if (slash) {
+            *slash = '\0';
+            snprintf(buf, n, "%s/linkage", self);
+            if (access(buf, X_OK) == 0)
+                return buf;
+        }
+    }
+    return "linkage";
+}
+
 /* OpenBLAS: keep it on the calling thread; the workers are the parallelism. */
 void openblas_set_num_threads(int n);
 
@@ -228,6 +287,11 @@ int main(int argc, char **argv)
         .per_ip = 64,
         .timeout = 30,
         .grace = 10,
+        .executor = "local",
+        .slurm_sbatch = "sbatch",
+        .slurm_cpus = 1,
+        .slurm_max_jobs = 64,
+        .slurm_poll = 15,
     };
     const struct option opts[] = {
         {"--bind", "LINKAGED_BIND", 0, 0, 0, &cfg.bind, NULL},
@@ -244,6 +308,16 @@ int main(int argc, char **argv)
         {"--timeout", "LINKAGED_TIMEOUT", 1, 1, 3600, NULL, &cfg.timeout},
         {"--shutdown-grace", "LINKAGED_SHUTDOWN_GRACE", 1, 0, 3600, NULL, &cfg.grace},
         {"--log-level", "LINKAGED_LOG_LEVEL", 0, 0, 0, &log_level, NULL},
+        {"--executor", "LINKAGED_EXECUTOR", 0, 0, 0, &cfg.executor, NULL},
+        {"--slurm-partition", "LINKAGED_SLURM_PARTITION", 0, 0, 0, &cfg.slurm_partition,
+         NULL},
+        {"--slurm-api-url", "LINKAGED_SLURM_API_URL", 0, 0, 0, &cfg.slurm_api_url, NULL},
+        {"--slurm-sbatch", "LINKAGED_SLURM_SBATCH", 0, 0, 0, &cfg.slurm_sbatch, NULL},
+        {"--slurm-linkage", "LINKAGED_SLURM_LINKAGE", 0, 0, 0, &cfg.slurm_linkage, NULL},
+        {"--slurm-cpus", "LINKAGED_SLURM_CPUS", 1, 1, 1024, NULL, &cfg.slurm_cpus},
+        {"--slurm-max-jobs", "LINKAGED_SLURM_MAX_JOBS", 1, 1, 100000, NULL,
+         &cfg.slurm_max_jobs},
+        {"--slurm-poll", "LINKAGED_SLURM_POLL", 1, 1, 3600, NULL, &cfg.slurm_poll},
     };
     const int n_opts = (int)(sizeof opts / sizeof opts[0]);
 
@@ -288,6 +362,21 @@ int main(int argc, char **argv)
     cfg.log_level = http_log_parse_level(log_level);
     if (cfg.log_level < 0)
         return fail("--log-level: '%s' is not error, warn, info or debug", log_level);
+    enum job_executor executor = JOB_EXECUTOR_LOCAL;
+    char linkage[PATH_MAX] = "";
+    if (strcmp(cfg.executor, "slurm") == 0) {
+        executor = JOB_EXECUTOR_SLURM;
+        if (!want_self_test && !find_program(cfg.slurm_sbatch))
+            return fail("--executor slurm: cannot find the sbatch program '%s' (set "
+                        "--slurm-sbatch)",
+                        cfg.slurm_sbatch);
+        if (cfg.slurm_api_url && strncmp(cfg.slurm_api_url, "http://", 7) != 0)
+            return fail("--slurm-api-url: '%s' is not an http:// URL", cfg.slurm_api_url);
+        if (!cfg.slurm_linkage)
+            cfg.slurm_linkage = default_linkage(linkage, sizeof linkage);
+    } else if (strcmp(cfg.executor, "local") != 0) {
+        return fail("--executor: '%s' is not local or slurm", cfg.executor);
+    }
     http_log_set_level(cfg.log_level);
     json_object_seed(0);
     if (want_self_test)
@@ -343,15 +432,47 @@ int main(int argc, char **argv)
         store_close();
         return fail("%s", err);
     }
-    struct job_config jc = {.workers = (int)cfg.workers};
+    char api_url[300];
+    if (cfg.slurm_api_url) {
+        snprintf(api_url, sizeof api_url, "%s", cfg.slurm_api_url);
+    } else if (strcmp(cfg.bind, "0.0.0.0") == 0 || strcmp(cfg.bind, "::") == 0) {
+        char host[256] = "localhost";
+        gethostname(host, sizeof host - 1);
+        snprintf(api_url, sizeof api_url, "http://%s:%d", host, port);
+    } else {
+        snprintf(api_url, sizeof api_url, strchr(cfg.bind, ':') ? "http://[%s]:%d"
+                                                                 : "http://%s:%d",
+                 cfg.bind, port);
+    }
+    struct job_config jc = {
+        .workers = (int)cfg.workers,
+        .executor = executor,
+        .slurm = {.partition = cfg.slurm_partition,
+                  .api_url = api_url,
+                  .sbatch = cfg.slurm_sbatch,
+                  .linkage = cfg.slurm_linkage,
+                  .cpus = (int)cfg.slurm_cpus,
+                  .max_jobs = (int)cfg.slurm_max_jobs,
+                  .poll_s = (int)cfg.slurm_poll},
+    };
     struct job_pool *pool = job_pool_start(&jc);
+    if (!pool) {
+        http_server_stop(srv, 0);
+        http_auth_release();
+        store_close();
+        return fail("%s", "cannot start the job pool");
+    }
     if (strchr(cfg.bind, ':'))
         printf("listening on http://[%s]:%d\n", cfg.bind, port);
     else
         printf("listening on http://%s:%d\n", cfg.bind, port);
     fflush(stdout);
-    http_log(HTTP_LOG_INFO, "listening on %s:%d with %ld HTTP threads, %ld workers",
-             cfg.bind, port, cfg.threads, cfg.workers);
+    if (executor == JOB_EXECUTOR_SLURM)
+        http_log(HTTP_LOG_INFO, "listening on %s:%d with %ld HTTP threads; jobs run on Slurm",
+                 cfg.bind, port, cfg.threads);
+    else
+        http_log(HTTP_LOG_INFO, "listening on %s:%d with %ld HTTP threads, %ld workers",
+                 cfg.bind, port, cfg.threads, cfg.workers);
 
     pthread_sigmask(SIG_UNBLOCK, &sigs, NULL);
     int sig = 0;

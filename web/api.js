@@ -129,6 +129,9 @@ export async function exportParts(id, format, params = {}) {
     return { blob: r.blob, filename: m ? m[1] : `design-${id}.${format}` };
 }
 
+/* Multi-plane characters (docs/CHARACTER.md): the 3D motion of an inline document. */
+export const characterMotion = (character) => post(`${BASE}/characters/motion`, { character });
+
 /* Optimization jobs. */
 export const optimize = (id, params) => post(`${BASE}/designs/${enc(id)}/optimize`, params);
 export const jobs = (designId) =>

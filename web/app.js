@@ -11,6 +11,7 @@ import { mountTeams, mountTeam } from './ui/teams.js';
 import { mountProject } from './ui/project.js';
 import { mountEditor } from './ui/editor.js';
 import { mountJobs } from './ui/jobs.js';
+import { mountCharacter } from './ui/character.js';
 
 const SIGNED_IN = 'linkage-studio.signed-in';
 const PUBLIC = new Set([mountSignIn, mountSignUp]);
@@ -107,6 +108,7 @@ async function start() {
         ['/projects/:project', mountProject],
         ['/designs/:design', mountEditor],
         ['/jobs', mountJobs],
+        ['/character', mountCharacter],
     ], route);
     let remembered = false;
     try {

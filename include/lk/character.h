@@ -50,6 +50,11 @@ struct lk_character {
 int lk_character_read(const char *path, struct lk_character *out, struct lk_error *err);
 void lk_character_release(struct lk_character *c);
 
+/* The same from a parsed document (borrowed); "file" linkages are read relative to
+ * `dir`, and refused when `dir` is NULL (documents from the network). */
+int lk_character_from_json(const json_t *doc, const char *dir, struct lk_character *out,
+                           struct lk_error *err);
+
 /* World point of plane point (u, v) of placement `p`. */
 void lk_placement_apply(const struct lk_placement *p, const double uv[2], double out[3]);
 

@@ -46,6 +46,9 @@ int http_h_design_export(struct http_request *rq);
 int http_h_design_candidates(struct http_request *rq);
 int http_h_design_commit(struct http_request *rq);
 
+/* http_character.c */
+int http_h_character_motion(struct http_request *rq);
+
 /* http_jobs.c */
 int http_h_optimize(struct http_request *rq);
 int http_h_job_list(struct http_request *rq);
@@ -54,11 +57,15 @@ int http_h_job_events(struct http_request *rq);
 int http_h_job_cancel(struct http_request *rq);
 int http_h_job_pause(struct http_request *rq);
 int http_h_job_resume(struct http_request *rq);
+/* The job-run routes of a Slurm batch run (job-run token, not user credentials). */
+int http_h_job_spec(struct http_request *rq);
+int http_h_job_progress(struct http_request *rq);
+int http_h_job_result(struct http_request *rq);
 
 /* Request body shapes (http_routes.c), shared by validation and the OpenAPI document. */
 extern const struct http_schema http_s_signup, http_s_signin, http_s_token_create,
     http_s_team_create, http_s_member_add, http_s_member_update, http_s_project_create,
     http_s_project_update, http_s_design_create, http_s_checkout, http_s_candidates,
-    http_s_commit, http_s_optimize;
+    http_s_commit, http_s_optimize, http_s_job_progress, http_s_job_result, http_s_character;
 
 #endif

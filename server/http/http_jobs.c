@@ -3,6 +3,13 @@
  * read jobs (members of the job's team only; others get 404), follow progress as
  * Server-Sent Events, cancel, pause and resume. The runner is server/jobs/job.c.
  *
+ * The job-run routes (spec, progress, result) serve the Slurm executor's batch runs
+ * (server/jobs/slurm.c, `linkage job-run`): they take no user credentials but the job-run
+ * token the daemon made for the job's current lease (Authorization: Bearer lkj_...),
+ * looked up by its SHA-256, and any other token, job or lease gets 401. Progress and
+ * result are fenced by the lease token in the body, exactly like the local workers'
+ * writes; the checkpoint travels as base64.
+ *
  * Server-Sent Events: each response carries the job's current progress as one event
  * (id: the generation) and ends at once with `retry: 1000`, so the browser's EventSource
  * reconnects every second sending Last-Event-ID; an unchanged generation gets a comment
@@ -21,6 +28,7 @@
 #include "store/store.h"
 
 #define MAX_EVALS 10000000
+#define MAX_CHECKPOINT (64u << 20)
 
 /* "2026-12-13T22:00:00Z" (or with an offset +HH:MM) to unix time; -1 when malformed. */
 static int64_t parse_iso8601(const char *s)
@@ -76,6 +84,11 @@ static json_t *job_json(const struct store_job *j)
                         j->started_at ? http_time_json(j->started_at) : json_null());
     json_object_set_new(o, "finished_at",
                         j->finished_at ? http_time_json(j->finished_at) : json_null());
+    if (j->slurm_job)
+        json_object_set_new(o, "slurm",
+                            json_pack("{s:o, s:s, s:I}", "job", http_id_json(j->slurm_job),
+                                      "state", j->slurm_state, "failures",
+                                      (json_int_t)j->slurm_failures));
     return o;
 }
 
@@ -267,4 +280,248 @@ int http_h_job_pause(struct http_request *rq)
 int http_h_job_resume(struct http_request *rq)
 {
     return request(rq, STORE_JOB_RESUME);
+}
+
+/* ------------------------------------------------------------------------------------ */
+/* The job-run routes: a Slurm batch run and its job                                     */
+/* ------------------------------------------------------------------------------------ */
+
+static const char b64[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+
+/* Base64 (with padding) of `n` bytes; caller frees; NULL when out of memory. */
+static char *base64_encode(const unsigned char *p, size_t n)
+{
+    char *out = malloc((n + 2) / 3 * 4 + 1), *o = out;
+    if (!out)
+        return NULL;
+    for (size_t i = 0; i < n; i += 3) {
+        uint32_t v = (uint32_t)p[i] << 16;
+        if (i + 1 < n)
+            v |= (uint32_t)p[i + 1] << 8;
+        if (i + 2 < n)
+            v |= p[i + 2];
+        *o++ = b64[v >> 18 & 63];
+        *o++ = b64[v >> 12 & 63];
+        *o++ = i + 1 < n ? b64[v >> 6 & 63] : '=';
+        *o++ = i + 2 < n ? b64[v & 63] : '=';
+    }
+    *o = '\0';
+    return out;
+}
+
+/* Decode base64 `s` (padding required, no whitespace) into `*out` (caller frees).
+ * 0, or -1 when malformed or out of memory. */
+static int base64_decode(const char *s, unsigned char **out, size_t *n)
+{
+    size_t len = strlen(s);
+    *out = NULL;
+    *n = 0;
+    if (len % 4)
+        return -1;
+    unsigned char *o = malloc(len / 4 * 3 + 1);
+    if (!o)
+        return -1;
+    size_t k = 0;
+    for (size_t i = 0; i < len; i += 4) {
+        uint32_t v = 0;
+        int pad = 0;
+        for (int j = 0; j < 4; j++) {
+            char c = s[i + j];
+            const char *q = c ? strchr(b64, c) : NULL;
+            if (c == '=' && i + 4 == len && j >= 2 && (j == 3 || s[i + 3] == '=')) {
+                pad++;
+                v <<= 6;
+            } else if (q && !pad) {
+                v = v << 6 | (uint32_t)(q - b64);
+            } else {
+                free(o);
+                return -1;
+            }
+        }
+        o[k++] = (unsigned char)(v >> 16);
+        if (pad < 2)
+            o[k++] = (unsigned char)(v >> 8);
+        if (pad < 1)
+            o[k++] = (unsigned char)v;
+    }
+    *out = o;
+    *n = k;
+    return 0;
+}
+
+/*
+ * Authenticate a batch run: the job-run token of job {job}'s current lease. Loads the job
+ * (with its checkpoint when `with_checkpoint`). 0, or the 401/500 already answered; an
+ * unknown job answers 401 like a wrong token.
+ */
+static int runner_auth(struct http_request *rq, int with_checkpoint, struct store_job *j)
+{
+    memset(j, 0, sizeof *j);
+    const char *authz = http_header(rq, "Authorization");
+    const char *tok = authz && strncasecmp(authz, "Bearer ", 7) == 0 ? authz + 7 : NULL;
+    while (tok && *tok == ' ')
+        tok++;
+    int64_t id;
+    const char *param = http_param(rq, "job");
+    if (!tok || strncmp(tok, "lkj_", 4) != 0 || strlen(tok) > 128 || !param ||
+        http_parse_id(param, &id) != 0) {
+        http_add_header(rq, "WWW-Authenticate", "Bearer realm=\"linkaged job-run\"");
+        return http_error(rq, 401, "invalid_token",
+                          "the job-run routes take the job's own token (Authorization: "
+                          "Bearer lkj_...)");
+    }
+    uint8_t h[32];
+    store_sha256(tok, strlen(tok), h);
+    int rc = store_job_runner_get(id, h, with_checkpoint, j);
+    if (rc == STORE_NOTFOUND) {
+        http_add_header(rq, "WWW-Authenticate", "Bearer realm=\"linkaged job-run\"");
+        return http_error(rq, 401, "invalid_token",
+                          "the token is not that of this job's current run (revoked when "
+                          "the run ends)");
+    }
+    if (rc != STORE_OK)
+        return http_internal(rq, "job runner get");
+    return 0;
+}
+
+int http_h_job_spec(struct http_request *rq)
+{
+    struct store_job j;
+    if (runner_auth(rq, 1, &j) != 0)
+        return rq->status;
+    struct store_step st;
+    int rc = store_step_get(j.design_id, j.step_id, 1, &st);
+    json_t *a = rc == STORE_OK && st.assembly ? json_loads(st.assembly, 0, NULL) : NULL;
+    char *ck = j.checkpoint ? base64_encode(j.checkpoint, j.checkpoint_len) : NULL;
+    json_t *prog = json_loads(j.progress ? j.progress : "{}", 0, NULL);
+    if (rc == STORE_OK)
+        store_step_release(&st);
+    if (!a || (j.checkpoint && !ck)) {
+        json_decref(a);
+        json_decref(prog);
+        free(ck);
+        store_job_release(&j);
+        return rc == STORE_NOTFOUND ? http_error(rq, 409, "step_gone",
+                                                 "the job's design step no longer exists")
+                                    : http_internal(rq, "job spec");
+    }
+    json_t *body = json_object();
+    json_object_set_new(body, "job", http_id_json(j.id));
+    json_object_set_new(body, "lease", json_integer(j.lease_token));
+    json_object_set_new(body, "design", http_id_json(j.design_id));
+    json_object_set_new(body, "step", http_id_json(j.step_id));
+    json_object_set_new(body, "evals", json_integer(j.evals));
+    json_object_set_new(body, "seed", json_integer(j.seed));
+    json_object_set_new(body, "assembly", a);
+    json_object_set_new(body, "checkpoint", ck ? json_string(ck) : json_null());
+    json_object_set_new(body, "progress", prog ? prog : json_object());
+    free(ck);
+    store_job_release(&j);
+    return http_json(rq, 200, body);
+}
+
+int http_h_job_progress(struct http_request *rq)
+{
+    struct store_job j;
+    if (runner_auth(rq, 0, &j) != 0)
+        return rq->status;
+    int64_t id = j.id;
+    char *previous = j.progress ? strdup(j.progress) : NULL;
+    store_job_release(&j);
+    json_int_t lease = json_integer_value(http_body(rq, "lease"));
+    const char *ck = json_string_value(http_body(rq, "checkpoint"));
+    unsigned char *blob = NULL;
+    size_t n = 0;
+    if (strlen(ck) > MAX_CHECKPOINT / 3 * 4 || base64_decode(ck, &blob, &n) != 0) {
+        free(previous);
+        return http_error_field(rq, 422, "invalid_field", "checkpoint",
+                                "checkpoint must be base64 with padding");
+    }
+    char *text = job_progress_text(http_body(rq, "progress"), previous);
+    free(previous);
+    int cancel = 0, pause = 0;
+    /* An empty checkpoint keeps the previous one. */
+    int rc = text ? store_job_progress(id, lease, text, n ? blob : NULL, n,
+                                       (int64_t)time(NULL), JOB_LEASE_S, &cancel, &pause)
+                  : STORE_ERROR;
+    free(text);
+    free(blob);
+    if (rc == STORE_CONFLICT)
+        return http_error(rq, 409, "lease_lost",
+                          "lease %lld of job '%lld' is no longer current: stop",
+                          (long long)lease, (long long)id);
+    if (rc != STORE_OK)
+        return http_internal(rq, "job progress");
+    const char *stop = cancel ? "cancel" : pause ? "pause" : NULL;
+    return http_json(rq, 200,
+                     json_pack("{s:b, s:o}", "continue", !stop, "stop",
+                               stop ? json_string(stop) : json_null()));
+}
+
+int http_h_job_result(struct http_request *rq)
+{
+    struct store_job j;
+    if (runner_auth(rq, 0, &j) != 0)
+        return rq->status;
+    int64_t id = j.id, slurm = j.slurm_job;
+    store_job_release(&j);
+    json_int_t lease = json_integer_value(http_body(rq, "lease"));
+    json_t *asm_ = http_body(rq, "assembly"), *sum = http_body(rq, "summary");
+    const char *error = json_string_value(http_body(rq, "error"));
+    if ((asm_ != NULL) == (error != NULL))
+        return http_error_field(rq, 422, "invalid_field", asm_ ? "error" : "assembly",
+                                "a result has either an assembly or an error");
+    if (error && http_check_string(rq, "error", error, 1, 2000) != 0)
+        return rq->status;
+    char *text = NULL, *stext = NULL;
+    int rc;
+    if (asm_) {
+        /* Checked, and stored as the local workers write it. */
+        struct lk_assembly a;
+        struct lk_error err;
+        if (lk_io_assembly_from_json(asm_, &a, &err) != 0)
+            return http_error_field(rq, 422, "invalid_assembly", "assembly", "%s: %s",
+                                    err.path, err.text);
+        text = lk_io_write_assembly(&a);
+        lk_assembly_release(&a);
+        if (!text)
+            return http_internal(rq, "job result");
+        /* The summary as the local executor writes it, with where it ran. */
+        json_t *s = sum ? json_deep_copy(sum) : json_object();
+        json_object_set_new(s, "kind", json_string("optimize"));
+        json_object_set_new(s, "job", json_integer(id));
+        json_object_set_new(s, "executor", json_string("slurm"));
+        if (slurm)
+            json_object_set_new(s, "slurm_job", json_integer(slurm));
+        stext = json_dumps(s, JSON_COMPACT | JSON_PRESERVE_ORDER);
+        json_decref(s);
+        if (!stext) {
+            free(text);
+            return http_internal(rq, "job result");
+        }
+    }
+    char *ptext = NULL;
+    json_t *prog = http_body(rq, "progress");
+    if (prog)
+        ptext = json_dumps(prog, JSON_COMPACT);
+    int64_t step = 0;
+    rc = store_job_finish(id, lease, asm_ ? "done" : "failed", ptext, error, text,
+                          asm_ ? "[]" : NULL, stext, &step);
+    free(text);
+    free(stext);
+    free(ptext);
+    if (rc == STORE_CONFLICT)
+        return http_error(rq, 409, "lease_lost",
+                          "lease %lld of job '%lld' is no longer current: the result is "
+                          "not wanted",
+                          (long long)lease, (long long)id);
+    if (rc != STORE_OK)
+        return http_internal(rq, "job result");
+    http_log(HTTP_LOG_INFO, "job %lld %s by its batch run (Slurm job %lld)", (long long)id,
+             asm_ ? "done" : "failed", (long long)slurm);
+    job_wake();
+    json_t *body = json_pack("{s:o, s:s, s:o}", "job", http_id_json(id), "state",
+                             asm_ ? "done" : "failed", "result_step",
+                             step ? http_id_json(step) : json_null());
+    return http_json(rq, 200, body);
 }

@@ -58,6 +58,21 @@ SCHEMA(http_s_optimize, "Optimize", {"evals", HTTP_F_INT, 1, "evaluation budget"
        {"priority", HTTP_F_INT, 0, "higher first"},
        {"not_before", HTTP_F_STRING, 0,
         "ISO 8601 time before which the job does not start"});
+SCHEMA(http_s_job_progress, "JobProgress",
+       {"lease", HTTP_F_INT, 1, "the lease token from the job spec (fencing)"},
+       {"progress", HTTP_F_OBJECT, 1,
+        "generation, evaluations, best, mean, sigma, marker_rms, sigma_min_min, terms"},
+       {"checkpoint", HTTP_F_STRING, 1, "the optimizer state after it, base64"});
+SCHEMA(http_s_job_result, "JobResult",
+       {"lease", HTTP_F_INT, 1, "the lease token from the job spec (fencing)"},
+       {"assembly", HTTP_F_OBJECT, 0, "the optimized linkage-assembly document"},
+       {"summary", HTTP_F_OBJECT, 0, "terms before and after, evaluations, seed, stop"},
+       {"progress", HTTP_F_OBJECT, 0, "the final progress"},
+       {"error", HTTP_F_STRING, 0, "why the run failed (instead of an assembly)"});
+
+SCHEMA(http_s_character, "CharacterMotion",
+       {"character", HTTP_F_OBJECT, 1,
+        "a linkage-character document (docs/CHARACTER.md) with inline assemblies"});
 
 /* ------------------------------------------------------------------------------------ */
 /* The table                                                                            */
@@ -150,6 +165,12 @@ const struct http_route http_routes[] = {
      HTTP_AUTH_USER, &http_s_commit, "Commit a candidate or an auxiliary link (editor)",
      "designs", 201, "403,404,409,422,428"},
 
+    /* Multi-plane characters. */
+    {HTTP_POST, "/api/v1/characters/motion", http_h_character_motion, ASSEMBLY_LIMIT * 4,
+     HTTP_AUTH_USER, &http_s_character,
+     "Simulate a multi-plane character in 3D (linkages inline; nothing is stored)",
+     "characters", 200, "422"},
+
     /* Jobs: server/jobs runs them. */
     {HTTP_POST, "/api/v1/designs/{design}/optimize", http_h_optimize, SMALL,
      HTTP_AUTH_USER, &http_s_optimize,
@@ -167,6 +188,22 @@ const struct http_route http_routes[] = {
      "Pause a job after its current generation (editor)", "jobs", 200, "403,404,409"},
     {HTTP_POST, "/api/v1/jobs/{job}/resume", http_h_job_resume, 0, HTTP_AUTH_USER, NULL,
      "Resume a paused job from its checkpoint (editor)", "jobs", 200, "403,404,409"},
+
+    /* Job-run: a Slurm batch run with its job's token (Authorization: Bearer lkj_...). */
+    {HTTP_GET, "/api/v1/jobs/{job}/spec", http_h_job_spec, 0, HTTP_AUTH_NONE, NULL,
+     "A running job's spec for its batch run: assembly, evals, seed, lease, checkpoint "
+     "(job-run token)",
+     "job-run", 200, "401,409"},
+    {HTTP_POST, "/api/v1/jobs/{job}/progress", http_h_job_progress, ASSEMBLY_LIMIT,
+     HTTP_AUTH_NONE, &http_s_job_progress,
+     "A generation's progress and checkpoint, fenced by the lease; answers whether to "
+     "stop (job-run token)",
+     "job-run", 200, "401,409,422"},
+    {HTTP_POST, "/api/v1/jobs/{job}/result", http_h_job_result, ASSEMBLY_LIMIT,
+     HTTP_AUTH_NONE, &http_s_job_result,
+     "The batch run's result (a new optimize step) or its failure, fenced by the lease "
+     "(job-run token)",
+     "job-run", 200, "401,409,422"},
 };
 
 const int http_n_routes = (int)(sizeof http_routes / sizeof http_routes[0]);

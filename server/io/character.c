@@ -76,9 +76,19 @@ int lk_character_read(const char *path, struct lk_character *out, struct lk_erro
     free(text);
     if (!doc)
         return err ? err->code : LK_EFORMAT;
-    char dir[4096], pbuf[96];
+    char dir[4096];
     snprintf(dir, sizeof dir, "%s", path);
-    char *d = dirname(dir);
+    int rc = lk_character_from_json(doc, dirname(dir), out, err);
+    json_decref(doc);
+    return rc;
+}
+
+int lk_character_from_json(const json_t *doc, const char *d, struct lk_character *out,
+                           struct lk_error *err)
+{
+    memset(out, 0, sizeof *out);
+    lk_error_clear(err);
+    char pbuf[96];
     int rc = 0;
     const json_t *v;
     if (!json_is_object(doc) ||
@@ -139,6 +149,13 @@ int lk_character_read(const char *path, struct lk_character *out, struct lk_erro
                               "linkage '%s' needs either \"file\" or \"assembly\"", p->id);
             goto out;
         }
+        if (file && !d) {
+            rc = lk_error_set(err, LK_EINVAL, (int)i, pbuf,
+                              "linkage '%s': give its \"assembly\" inline; files are read "
+                              "only on the command line",
+                              p->id);
+            goto out;
+        }
         if (file) {
             char fp[8192];
             const char *f = json_string_value(file);
@@ -188,7 +205,6 @@ int lk_character_read(const char *path, struct lk_character *out, struct lk_erro
         p->shift = (int)lround(p->phase * out->samples / (2 * M_PI));
     }
 out:
-    json_decref(doc);
     if (rc)
         lk_character_release(out);
     return rc;

@@ -1,7 +1,9 @@
 /*
  * The job pool: a libuv loop on a thread of its own picks runnable optimization jobs
  * and runs each on libuv's thread pool as a CMA-ES run (lk/optrun.h), writing progress
- * and a checkpoint per generation and the result as a new step.
+ * and a checkpoint per generation and the result as a new step. With the Slurm executor
+ * the same loop runs slurm.c's rounds instead, and batch runs on the cluster write
+ * through the API what the workers write here.
  *
  * DESIGN
  *  - Threads. libmicrohttpd threads only call job_wake() (uv_async_send). The loop
@@ -21,6 +23,10 @@
  *    and pause requests are read back with each progress write and honoured after the
  *    generation; on shutdown runs stop the same way and give their jobs back as
  *    'queued'.
+ *  - Executors. With --executor slurm, the loop's wake-ups and its timer queue one
+ *    slurm_exec_tick() at a time on the thread pool (it blocks on Slurm's commands);
+ *    picking, leases and fencing are the same, the run itself is a batch job
+ *    (slurm.c's DESIGN).
  *
  * Thread-safety: job_pool_start()/job_pool_stop() from the main thread; job_wake() and
  * job_pool_wake() from any thread.
@@ -45,7 +51,7 @@
 #include "lk/optrun.h"
 #include "store/store.h"
 
-#define LEASE_S 120
+#define LEASE_S JOB_LEASE_S
 
 struct job_run {
     uv_work_t req;
@@ -53,6 +59,7 @@ struct job_run {
     int64_t job, token;
     void *blob; /* last checkpoint from the optimizer */
     size_t blob_len;
+    char *progress; /* last progress written (JSON text), for its history */
     int lost, cancel, pause, shutdown;
 };
 
@@ -62,17 +69,17 @@ struct job_pool {
     uv_async_t wake, stop;
     uv_timer_t timer;
     uv_thread_t thread;
-    int running;
+    int running; /* runs on the thread pool (local), or the Slurm round in flight */
     atomic_int stopping;
     char owner[128];
+    struct slurm_exec *slurm; /* the Slurm executor, or NULL for the local one */
+    uv_work_t tick;
+    int tick_busy, tick_again;
 };
 
 static struct job_pool *active; /* the one pool of this process, for job_wake() */
 
-static void log_line(const char *level, const char *fmt, ...)
-    __attribute__((format(printf, 2, 3)));
-
-static void log_line(const char *level, const char *fmt, ...)
+void job_log(const char *level, const char *fmt, ...)
 {
     char msg[512];
     va_list ap;
@@ -102,6 +109,37 @@ static json_t *num(double x)
     return isfinite(x) ? json_real(x) : json_null();
 }
 
+/* At most this many points in a job's progress history; older halves are thinned. */
+#define HISTORY_MAX 400
+
+char *job_progress_text(const json_t *progress, const char *previous)
+{
+    json_t *o = json_deep_copy(progress);
+    json_t *prev = previous ? json_loads(previous, 0, NULL) : NULL;
+    json_t *hist = json_object_get(prev, "history");
+    hist = json_is_array(hist) ? json_deep_copy(hist) : json_array();
+    if (!o || !hist) {
+        json_decref(o);
+        json_decref(prev);
+        json_decref(hist);
+        return NULL;
+    }
+    json_object_del(o, "history");
+    json_array_append_new(hist, json_pack("[O,O,O,O,O]", json_object_get(o, "generation"),
+                                          json_object_get(o, "evaluations"),
+                                          json_object_get(o, "best"),
+                                          json_object_get(o, "marker_rms"),
+                                          json_object_get(o, "sigma_min_min")));
+    if (json_array_size(hist) > HISTORY_MAX) /* keep every other point, and the last */
+        for (size_t i = 1; i + 1 < json_array_size(hist); i++)
+            json_array_remove(hist, i);
+    json_object_set_new(o, "history", hist);
+    char *text = json_dumps(o, JSON_COMPACT);
+    json_decref(o);
+    json_decref(prev);
+    return text;
+}
+
 static int on_progress(void *ctx, const struct lk_optrun_progress *p)
 {
     struct job_run *r = ctx;
@@ -110,13 +148,14 @@ static int on_progress(void *ctx, const struct lk_optrun_progress *p)
                           "best", num(p->best), "mean", num(p->mean), "sigma", num(p->sigma),
                           "marker_rms", num(p->terms.marker_rms), "sigma_min_min",
                           num(p->terms.sigma_min_min), "terms", terms_json(&p->terms));
-    char *text = o ? json_dumps(o, JSON_COMPACT) : NULL;
+    char *text = o ? job_progress_text(o, r->progress) : NULL;
     json_decref(o);
     int cancel = 0, pause = 0;
     int rc = text ? store_job_progress(r->job, r->token, text, r->blob, r->blob_len,
                                        (int64_t)time(NULL), LEASE_S, &cancel, &pause)
                   : STORE_ERROR;
-    free(text);
+    free(r->progress);
+    r->progress = text; /* the history goes on from here */
     if (rc == STORE_CONFLICT) {
         r->lost = 1;
         return 1;
@@ -146,14 +185,14 @@ static void finish(struct job_run *r, const char *state, const char *error,
     int rc = store_job_finish(r->job, r->token, state, NULL, error, assembly,
                               assembly ? "[]" : NULL, summary, &step);
     if (rc == STORE_CONFLICT)
-        log_line("warn", "job %lld: lease lost before it could finish as %s",
-                 (long long)r->job, state);
+        job_log("warn", "job %lld: lease lost before it could finish as %s",
+                (long long)r->job, state);
     else if (rc != STORE_OK)
-        log_line("error", "job %lld: could not record its end (%s)", (long long)r->job,
-                 state);
+        job_log("error", "job %lld: could not record its end (%s)", (long long)r->job,
+                state);
     else
-        log_line("info", "job %lld %s%s%s", (long long)r->job, state, error ? ": " : "",
-                 error ? error : "");
+        job_log("info", "job %lld %s%s%s", (long long)r->job, state, error ? ": " : "",
+                error ? error : "");
 }
 
 static void work(uv_work_t *req)
@@ -168,6 +207,7 @@ static void work(uv_work_t *req)
         finish(r, "failed", "the job could not be read", NULL, NULL);
         return;
     }
+    r->progress = j.progress ? strdup(j.progress) : NULL; /* a resumed run's history */
     if (store_step_get(j.design_id, j.step_id, 1, &st) != STORE_OK || !st.assembly) {
         finish(r, "failed", "the job's design step no longer exists", NULL, NULL);
         goto out;
@@ -195,7 +235,7 @@ static void work(uv_work_t *req)
         goto out;
     }
     if (r->lost) {
-        log_line("warn", "job %lld: lease lost; stopping without writing", (long long)r->job);
+        job_log("warn", "job %lld: lease lost; stopping without writing", (long long)r->job);
     } else if (r->cancel) {
         finish(r, "cancelled", NULL, NULL, NULL);
     } else if (r->pause) {
@@ -239,6 +279,7 @@ static void after_work(uv_work_t *req, int status)
     struct job_run *r = req->data;
     struct job_pool *p = r->pool;
     free(r->blob);
+    free(r->progress);
     free(r);
     p->running--;
     if (atomic_load(&p->stopping)) {
@@ -249,8 +290,56 @@ static void after_work(uv_work_t *req, int status)
     schedule(p);
 }
 
+/* ---------------------------------------------------------------- the Slurm executor */
+
+/* One Slurm round at a time runs on the pool (it blocks on sbatch, squeue...). */
+static void tick_work(uv_work_t *req)
+{
+    struct job_pool *p = req->data;
+    slurm_exec_tick(p->slurm, atomic_load(&p->stopping));
+}
+
+static void kick(struct job_pool *p);
+
+static void tick_done(uv_work_t *req, int status)
+{
+    (void)status;
+    struct job_pool *p = req->data;
+    p->tick_busy = 0;
+    p->running--;
+    if (atomic_load(&p->stopping)) {
+        if (p->running == 0)
+            uv_stop(&p->loop);
+        return;
+    }
+    if (p->tick_again)
+        kick(p);
+}
+
+/* Run a round now, or right after the one in flight. */
+static void kick(struct job_pool *p)
+{
+    if (p->tick_busy) {
+        p->tick_again = 1;
+        return;
+    }
+    p->tick_again = 0;
+    p->tick.data = p;
+    if (uv_queue_work(&p->loop, &p->tick, tick_work, tick_done) == 0) {
+        p->tick_busy = 1;
+        p->running++;
+    }
+}
+
+/* ---------------------------------------------------------------- picking */
+
 static void schedule(struct job_pool *p)
 {
+    if (p->slurm) {
+        if (!atomic_load(&p->stopping))
+            kick(p);
+        return;
+    }
     while (!atomic_load(&p->stopping) && p->running < p->cfg.workers) {
         int64_t job, token;
         int rc = store_job_pick((int64_t)time(NULL), p->owner, LEASE_S, &job, &token);
@@ -272,7 +361,7 @@ static void schedule(struct job_pool *p)
             return;
         }
         p->running++;
-        log_line("info", "job %lld started (lease %lld)", (long long)job, (long long)token);
+        job_log("info", "job %lld started (lease %lld)", (long long)job, (long long)token);
     }
 }
 
@@ -340,8 +429,8 @@ static void reclaim_dead_leases(const char *host)
         sqlite3_bind_int64(st, 1, ids[i]);
         sqlite3_step(st);
         sqlite3_finalize(st);
-        log_line("info", "job %lld: its process is gone; resuming from its checkpoint",
-                 (long long)ids[i]);
+        job_log("info", "job %lld: its process is gone; resuming from its checkpoint",
+                (long long)ids[i]);
     }
 }
 
@@ -365,6 +454,9 @@ struct job_pool *job_pool_start(const struct job_config *cfg)
     store_random(&rnd, sizeof rnd);
     snprintf(p->owner, sizeof p->owner, "%s:%ld:%08x", host, (long)getpid(), rnd);
     reclaim_dead_leases(host);
+    if (p->cfg.executor == JOB_EXECUTOR_SLURM &&
+        !(p->slurm = slurm_exec_new(&p->cfg.slurm, p->owner, LEASE_S)))
+        goto fail;
     if (uv_loop_init(&p->loop) != 0)
         goto fail;
     uv_async_init(&p->loop, &p->wake, on_wake);
@@ -383,6 +475,7 @@ struct job_pool *job_pool_start(const struct job_config *cfg)
     active = p;
     return p;
 fail:
+    slurm_exec_free(p->slurm);
     free(p);
     return NULL;
 }
@@ -412,5 +505,6 @@ void job_pool_stop(struct job_pool *p)
     uv_run(&p->loop, UV_RUN_DEFAULT);
     uv_loop_close(&p->loop);
     store_job_release_leases(p->owner);
+    slurm_exec_free(p->slurm);
     free(p);
 }

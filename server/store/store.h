@@ -280,6 +280,9 @@ struct store_job {
     void *checkpoint; /* only when asked for */
     size_t checkpoint_len;
     int role; /* the caller's role in the job's team (store_job_get with a user) */
+    /* The Slurm executor's run (0 / "" when the job never went to Slurm). */
+    int64_t slurm_job, slurm_failures, lease_expires;
+    char slurm_state[24];
 };
 
 void store_job_release(struct store_job *j);
@@ -311,8 +314,9 @@ int store_job_request(int64_t job, enum store_job_request what);
 int store_job_pick(int64_t now, const char *owner, int64_t lease_s, int64_t *job,
                    int64_t *token);
 
-/* Record a generation's progress and checkpoint and extend the lease, fenced by `token`;
- * reports the cancel and pause requests. STORE_CONFLICT: the lease is lost. */
+/* Record a generation's progress and checkpoint (`blob` NULL keeps the previous one) and
+ * extend the lease, fenced by `token` (and reset the count of dead batch runs); reports
+ * the cancel and pause requests. STORE_CONFLICT: the lease is lost. */
 int store_job_progress(int64_t job, int64_t token, const char *progress, const void *blob,
                        size_t n, int64_t now, int64_t lease_s, int *cancel, int *pause);
 
@@ -320,13 +324,58 @@ int store_job_progress(int64_t job, int64_t token, const char *progress, const v
  * End a run, fenced by `token`: set `state` ('done', 'failed', 'cancelled', 'paused', or
  * 'queued' to give the job back), and with `assembly` add the result as an 'optimize'
  * step under the job's step in the same transaction (it becomes current if the design
- * still stands on the job's step). STORE_CONFLICT: the lease is lost.
+ * still stands on the job's step). The run's job-run token, if any, is revoked.
+ * STORE_CONFLICT: the lease is lost.
  */
 int store_job_finish(int64_t job, int64_t token, const char *state, const char *progress,
                      const char *error, const char *assembly, const char *motors,
                      const char *summary, int64_t *result_step);
 
-/* Give back every lease `owner` holds (state 'queued'). */
+/* Give back every lease `owner` holds: state 'queued', except jobs with a Slurm batch run,
+ * which stay 'running' with an expired lease and no owner, so that the next daemon adopts
+ * the run (store_job_adopt) instead of starting it again. */
 int store_job_release_leases(const char *owner);
+
+/* ------------------------------------------------------------------------------------ */
+/* The Slurm executor's side (server/jobs/slurm.c, and the job-run routes)              */
+/* ------------------------------------------------------------------------------------ */
+
+/* Give the run of lease `token` the job-run token whose SHA-256 is `hash` (replacing and
+ * so revoking any earlier one) and forget the Slurm id of an earlier batch run.
+ * STORE_CONFLICT: the lease is lost. */
+int store_job_runner_set(int64_t job, int64_t token, const uint8_t hash[32]);
+
+/* Record the Slurm job id (and `state`, may be NULL) of the batch run of lease `token`.
+ * STORE_CONFLICT: the lease is lost. */
+int store_job_slurm_set(int64_t job, int64_t token, int64_t slurm_job, const char *state);
+
+/* Record what squeue says of the batch run (`state`, NULL: unchanged) and extend the
+ * lease to `now` + `lease_s`. STORE_CONFLICT: the lease is lost. */
+int store_job_slurm_touch(int64_t job, int64_t token, const char *state, int64_t now,
+                          int64_t lease_s);
+
+/*
+ * Call `fn` for each running job with a Slurm batch run (slurm_job set) leased by
+ * `owner`; with `owner` NULL, for those whose lease expired before `now` or has no owner
+ * (left by a daemon that stopped or died). No checkpoints.
+ */
+int store_job_slurm_list(const char *owner, int64_t now,
+                         int (*fn)(void *ctx, const struct store_job *j), void *ctx);
+
+/* Take over the expired or ownerless lease `token` of a job whose batch run still lives,
+ * keeping the token (the run goes on). STORE_CONFLICT: someone took it meanwhile. */
+int store_job_adopt(int64_t job, int64_t token, const char *owner, int64_t now,
+                    int64_t lease_s);
+
+/* The batch run of lease `token` died without a result: count the failure (reset by the
+ * next progress write), revoke its job-run token and fence it out with a new lease
+ * token, `*new_token`. STORE_CONFLICT: the lease is lost. */
+int store_job_relaunch(int64_t job, int64_t token, int64_t now, int64_t lease_s,
+                       int64_t *new_token);
+
+/* Job `job` if it is running and its job-run token has the SHA-256 `hash` (with the
+ * checkpoint when `with_checkpoint`). STORE_NOTFOUND otherwise. */
+int store_job_runner_get(int64_t job, const uint8_t hash[32], int with_checkpoint,
+                         struct store_job *out);
 
 #endif

@@ -13,7 +13,12 @@
     "j.id, j.team_id, j.user_id, j.design_id, j.step_id, j.state, j.priority,"          \
     " j.not_before, j.evals, j.seed, j.params, j.lease_token, j.progress,"              \
     " j.result_step, j.error, j.cancel_requested, j.pause_requested, j.created_at,"     \
-    " j.updated_at, j.started_at, j.finished_at"
+    " j.updated_at, j.started_at, j.finished_at, j.slurm_job, j.slurm_state,"          \
+    " j.slurm_failures, j.lease_expires"
+
+/* Columns after JOB_COLS: the checkpoint, then the caller's role. */
+#define COL_CHECKPOINT 25
+#define COL_ROLE       26
 
 void store_job_release(struct store_job *j)
 {
@@ -53,6 +58,10 @@ static int read_row(sqlite3_stmt *st, struct store_job *j, int blob_col)
     j->updated_at = col64(st, 18);
     j->started_at = col64(st, 19);
     j->finished_at = col64(st, 20);
+    j->slurm_job = col64(st, 21);
+    store__copy_column(st, 22, j->slurm_state, sizeof j->slurm_state);
+    j->slurm_failures = col64(st, 23);
+    j->lease_expires = col64(st, 24);
     if (blob_col >= 0 && sqlite3_column_type(st, blob_col) == SQLITE_BLOB) {
         int n = sqlite3_column_bytes(st, blob_col);
         j->checkpoint = malloc((size_t)n + 1);
@@ -114,8 +123,9 @@ int store_job_get(int64_t job, int64_t user, int with_checkpoint, struct store_j
     sqlite3_bind_int64(st, 2, job);
     int s = sqlite3_step(st);
     if (s == SQLITE_ROW) {
-        rc = read_row(st, out, with_checkpoint ? 21 : -1);
-        out->role = user ? (int)store_role_parse((const char *)sqlite3_column_text(st, 22))
+        rc = read_row(st, out, with_checkpoint ? COL_CHECKPOINT : -1);
+        out->role = user ? (int)store_role_parse(
+                               (const char *)sqlite3_column_text(st, COL_ROLE))
                          : STORE_ROLE_NONE;
     } else {
         rc = s == SQLITE_DONE ? STORE_NOTFOUND : store__fail(db, s, "job get");
@@ -275,7 +285,8 @@ int store_job_pick(int64_t now, const char *owner, int64_t lease_s, int64_t *job
     rc = store__prepare(db,
                         "UPDATE jobs SET state = 'running', lease_owner = ?, lease_token ="
                         " lease_token + 1, lease_expires = ?, started_at ="
-                        " COALESCE(started_at, ?), updated_at = ? WHERE id = ? AND"
+                        " COALESCE(started_at, ?), updated_at = ?, runner_hash = NULL,"
+                        " slurm_job = NULL, slurm_state = NULL WHERE id = ? AND"
                         " lease_token = ?",
                         &st);
     if (rc == STORE_OK) {
@@ -308,8 +319,10 @@ int store_job_progress(int64_t job, int64_t token, const char *progress, const v
     if (!db)
         return STORE_ERROR;
     int rc = store__prepare(db,
-                            "UPDATE jobs SET progress = ?, checkpoint = ?, checkpoint_at = ?,"
-                            " lease_expires = ?, updated_at = ? WHERE id = ? AND lease_token"
+                            "UPDATE jobs SET progress = ?, checkpoint = COALESCE(?, checkpoint),"
+                            " checkpoint_at = ?,"
+                            " lease_expires = ?, updated_at = ?, slurm_failures = 0 WHERE id"
+                            " = ? AND lease_token"
                             " = ? AND state = 'running' RETURNING cancel_requested,"
                             " pause_requested",
                             &st);
@@ -405,7 +418,8 @@ int store_job_finish(int64_t job, int64_t token, const char *state, const char *
     rc = store__prepare(db,
                         "UPDATE jobs SET state = ?, progress = COALESCE(?, progress), error"
                         " = ?, result_step = ?, finished_at = ?, updated_at = ?, lease_owner"
-                        " = NULL, lease_expires = NULL WHERE id = ? AND lease_token = ?",
+                        " = NULL, lease_expires = NULL, runner_hash = NULL WHERE id = ? AND"
+                        " lease_token = ?",
                         &st);
     if (rc != STORE_OK)
         goto fail;
@@ -449,19 +463,200 @@ fail:
 int store_job_release_leases(const char *owner)
 {
     sqlite3 *db = store_db();
+    if (!db || store__begin(db) != STORE_OK)
+        return STORE_ERROR;
+    sqlite3_stmt *st = NULL;
+    /* A Slurm batch run goes on without us: leave it to the next daemon to adopt. */
+    static const char *const sql[] = {
+        "UPDATE jobs SET lease_owner = NULL, lease_expires = 0, updated_at = ?1 WHERE"
+        " state = 'running' AND lease_owner = ?2 AND slurm_job IS NOT NULL",
+        "UPDATE jobs SET state = 'queued', lease_owner = NULL, lease_expires = NULL,"
+        " runner_hash = NULL, updated_at = ?1 WHERE state = 'running' AND lease_owner = ?2",
+    };
+    for (int i = 0; i < 2; i++) {
+        int rc = store__prepare(db, sql[i], &st);
+        if (rc != STORE_OK) {
+            store__rollback(db);
+            return rc;
+        }
+        sqlite3_bind_int64(st, 1, store__now());
+        sqlite3_bind_text(st, 2, owner, -1, SQLITE_STATIC);
+        int s = sqlite3_step(st);
+        sqlite3_finalize(st);
+        if (s != SQLITE_DONE) {
+            store__rollback(db);
+            return store__fail(db, s, "job release");
+        }
+    }
+    return store__commit(db);
+}
+
+/* ------------------------------------------------------------------------------------ */
+/* The Slurm executor's side                                                            */
+/* ------------------------------------------------------------------------------------ */
+
+/* The values a fenced statement may name; each is bound only if the SQL uses it. */
+struct fence_args {
+    const char *owner, *state; /* NULL binds NULL */
+    const uint8_t *hash;       /* 32 bytes */
+    int64_t slurm_job, now, lease_s;
+};
+
+static void bind_named_int(sqlite3_stmt *st, const char *name, int64_t v)
+{
+    int i = sqlite3_bind_parameter_index(st, name);
+    if (i > 0)
+        sqlite3_bind_int64(st, i, v);
+}
+
+static void bind_named_text(sqlite3_stmt *st, const char *name, const char *v)
+{
+    int i = sqlite3_bind_parameter_index(st, name);
+    if (i > 0 && v)
+        sqlite3_bind_text(st, i, v, -1, SQLITE_STATIC);
+    else if (i > 0)
+        sqlite3_bind_null(st, i);
+}
+
+/* Run an UPDATE fenced by :job and :token (and whatever else of `a` it names);
+ * STORE_CONFLICT when it changed nothing. */
+static int fenced(const char *sql, int64_t job, int64_t token, const struct fence_args *a,
+                  const char *what)
+{
+    sqlite3 *db = store_db();
     sqlite3_stmt *st = NULL;
     if (!db)
         return STORE_ERROR;
+    int rc = store__prepare(db, sql, &st);
+    if (rc != STORE_OK)
+        return rc;
+    bind_named_int(st, ":job", job);
+    bind_named_int(st, ":token", token);
+    bind_named_text(st, ":owner", a->owner);
+    bind_named_text(st, ":state", a->state);
+    int hi = sqlite3_bind_parameter_index(st, ":hash");
+    if (hi > 0)
+        sqlite3_bind_blob(st, hi, a->hash, 32, SQLITE_STATIC);
+    bind_named_int(st, ":slurm_job", a->slurm_job);
+    bind_named_int(st, ":now", a->now);
+    bind_named_int(st, ":expires", a->now + a->lease_s);
+    int s = sqlite3_step(st);
+    sqlite3_finalize(st);
+    if (s != SQLITE_DONE)
+        return store__fail(db, s, what);
+    return sqlite3_changes(db) == 1 ? STORE_OK : STORE_CONFLICT;
+}
+
+int store_job_runner_set(int64_t job, int64_t token, const uint8_t hash[32])
+{
+    struct fence_args a = {.hash = hash, .now = store__now()};
+    return fenced("UPDATE jobs SET runner_hash = :hash, slurm_job = NULL, slurm_state ="
+                  " NULL, updated_at = :now WHERE id = :job AND lease_token = :token AND"
+                  " state = 'running'",
+                  job, token, &a, "job runner");
+}
+
+int store_job_slurm_set(int64_t job, int64_t token, int64_t slurm_job, const char *state)
+{
+    struct fence_args a = {.slurm_job = slurm_job, .state = state, .now = store__now()};
+    return fenced("UPDATE jobs SET slurm_job = :slurm_job, slurm_state = :state, updated_at"
+                  " = :now WHERE id = :job AND lease_token = :token AND state = 'running'",
+                  job, token, &a, "job slurm id");
+}
+
+int store_job_slurm_touch(int64_t job, int64_t token, const char *state, int64_t now,
+                          int64_t lease_s)
+{
+    struct fence_args a = {.state = state, .now = now, .lease_s = lease_s};
+    return fenced("UPDATE jobs SET slurm_state = COALESCE(:state, slurm_state),"
+                  " lease_expires = :expires WHERE id = :job AND lease_token = :token AND"
+                  " state = 'running'",
+                  job, token, &a, "job slurm touch");
+}
+
+int store_job_slurm_list(const char *owner, int64_t now,
+                         int (*fn)(void *ctx, const struct store_job *j), void *ctx)
+{
+    sqlite3 *db = store_db();
+    sqlite3_stmt *st = NULL;
+    if (!db)
+        return STORE_ERROR;
+    int rc = store__prepare(
+        db,
+        owner ? "SELECT " JOB_COLS " FROM jobs j WHERE j.state = 'running' AND j.slurm_job"
+                " IS NOT NULL AND j.lease_owner = :owner ORDER BY j.id"
+              : "SELECT " JOB_COLS " FROM jobs j WHERE j.state = 'running' AND j.slurm_job"
+                " IS NOT NULL AND (j.lease_owner IS NULL OR j.lease_expires IS NULL OR"
+                " j.lease_expires < :now) ORDER BY j.id",
+        &st);
+    if (rc != STORE_OK)
+        return rc;
+    bind_named_text(st, ":owner", owner);
+    bind_named_int(st, ":now", now);
+    int s;
+    while ((s = sqlite3_step(st)) == SQLITE_ROW) {
+        struct store_job j;
+        rc = read_row(st, &j, -1);
+        if (rc == STORE_OK && fn(ctx, &j) != 0)
+            rc = STORE_ERROR;
+        store_job_release(&j);
+        if (rc != STORE_OK)
+            break;
+    }
+    if (rc == STORE_OK && s != SQLITE_DONE)
+        rc = store__fail(db, s, "job slurm list");
+    sqlite3_finalize(st);
+    return rc;
+}
+
+int store_job_adopt(int64_t job, int64_t token, const char *owner, int64_t now,
+                    int64_t lease_s)
+{
+    struct fence_args a = {.owner = owner, .now = now, .lease_s = lease_s};
+    return fenced("UPDATE jobs SET lease_owner = :owner, lease_expires = :expires,"
+                  " updated_at = :now WHERE id = :job AND lease_token = :token AND state ="
+                  " 'running' AND slurm_job IS NOT NULL AND (lease_owner IS NULL OR"
+                  " lease_expires IS NULL OR lease_expires < :now)",
+                  job, token, &a, "job adopt");
+}
+
+int store_job_relaunch(int64_t job, int64_t token, int64_t now, int64_t lease_s,
+                       int64_t *new_token)
+{
+    struct fence_args a = {.now = now, .lease_s = lease_s};
+    int rc = fenced("UPDATE jobs SET lease_token = lease_token + 1, slurm_failures ="
+                    " slurm_failures + 1, runner_hash = NULL, slurm_job = NULL, slurm_state"
+                    " = NULL, lease_expires = :expires, updated_at = :now WHERE id = :job"
+                    " AND lease_token = :token AND state = 'running'",
+                    job, token, &a, "job relaunch");
+    if (rc == STORE_OK)
+        *new_token = token + 1;
+    return rc;
+}
+
+int store_job_runner_get(int64_t job, const uint8_t hash[32], int with_checkpoint,
+                         struct store_job *out)
+{
+    sqlite3 *db = store_db();
+    sqlite3_stmt *st = NULL;
+    memset(out, 0, sizeof *out);
+    if (!db)
+        return STORE_ERROR;
     int rc = store__prepare(db,
-                            "UPDATE jobs SET state = 'queued', lease_owner = NULL,"
-                            " lease_expires = NULL, updated_at = ? WHERE state = 'running'"
-                            " AND lease_owner = ?",
+                            "SELECT " JOB_COLS ", j.checkpoint FROM jobs j WHERE j.id = ? AND"
+                            " j.runner_hash = ? AND j.state = 'running'",
                             &st);
     if (rc != STORE_OK)
         return rc;
-    sqlite3_bind_int64(st, 1, store__now());
-    sqlite3_bind_text(st, 2, owner, -1, SQLITE_STATIC);
+    sqlite3_bind_int64(st, 1, job);
+    sqlite3_bind_blob(st, 2, hash, 32, SQLITE_STATIC);
     int s = sqlite3_step(st);
+    if (s == SQLITE_ROW)
+        rc = read_row(st, out, with_checkpoint ? COL_CHECKPOINT : -1);
+    else
+        rc = s == SQLITE_DONE ? STORE_NOTFOUND : store__fail(db, s, "job runner get");
     sqlite3_finalize(st);
-    return s == SQLITE_DONE ? STORE_OK : store__fail(db, s, "job release");
+    if (rc != STORE_OK)
+        store_job_release(out);
+    return rc;
 }

@@ -917,7 +917,7 @@ def design_create_get_motion_export():
     r = expect(ed.get("/api/v1/designs/%s/export?format=json" % did), 200)
     check("attachment" in r.headers.get("content-disposition", ""), "Content-Disposition")
     eq(r.json, d["assembly"], "export equals the design's assembly")
-    expect(ed.get("/api/v1/designs/%s/export?format=dxf" % did), 400, "invalid_field", "format")
+    expect(ed.get("/api/v1/designs/%s/export?format=pdf" % did), 400, "invalid_field", "format")
     r = expect(ed.get("/api/v1/projects/%s/designs" % w.project), 200)
     check(did in [x["id"] for x in r.json["designs"]], "design listed")
 
@@ -1504,6 +1504,10 @@ def job_runs_to_a_result_step():
     for k in ("generation", "evaluations", "best", "marker_rms", "sigma_min_min", "terms"):
         check(k in p, "progress lacks " + k)
     check(p["evaluations"] >= 240, "the budget was spent: %r" % p)
+    hist = p.get("history", [])
+    check(len(hist) >= min(p["generation"], 100), "a point per generation: %d" % len(hist))
+    check(all(a[0] < b[0] for a, b in zip(hist, hist[1:])), "history in generation order")
+    check(all(a[2] >= b[2] for a, b in zip(hist, hist[1:])), "best never gets worse")
     steps = {s["id"]: s for s in expect(ed.get(base + "/steps"), 200).json["steps"]}
     res = steps[j["result_step"]]
     eq(res["kind"], "optimize", "result step kind")
@@ -1693,6 +1697,25 @@ def export_fabrication_files():
     expect(ed.get(base + "?format=svg&sheet=big"), 400, "invalid_field", "sheet")
     expect(ed.get(base + "?format=svg&hole=-1"), 400, "invalid_field", "hole")
     expect(w.c["outsider"].get(base + "?format=svg"), 404, "not_found")
+
+
+@test
+def character_motion_in_3d():
+    w = world()
+    ed = w.c["editor"]
+    doc = json.load(open(os.path.join(ROOT, "web", "examples", "dragon.character.json")))
+    r = expect(ed.post("/api/v1/characters/motion", {"character": doc}), 200)
+    m = r.json["motion"]
+    check(m["valid"], "the Dragon moves validly")
+    eq(sorted(l["id"] for l in m["linkages"]), ["left-wing", "neck", "right-wing", "tail"], "ids")
+    eq(len(m["markers"]["neck/head-tip"]), doc["samples"], "3D track length")
+    left, right = m["markers"]["left-wing/radius-tip"], m["markers"]["right-wing/radius-tip"]
+    check(all(abs(a[2] + b[2]) < 1e-6 for a, b in zip(left, right)), "mirrored wings")
+    bad = {"format": "linkage-character", "version": 1,
+           "linkages": [{"id": "x", "file": "/etc/passwd"}]}
+    expect(ed.post("/api/v1/characters/motion", {"character": bad}), 422, "invalid_character",
+           "character.linkages[0]")
+    expect(w.c["anon"].post("/api/v1/characters/motion", {"character": doc}), 401)
 
 def main(argv):
     filters = argv[1:]
