@@ -44,7 +44,8 @@ UNIT    := $(BUILD)/test_unit
 
 PREFIX  ?= /usr/local
 
-.PHONY: all deps deps-test deps-bench run test check bench clean install test-slurm faults
+.PHONY: all deps deps-test deps-bench run test check bench clean install test-slurm faults \
+        fuzz test-install
 all: deps $(LIBLK) $(LIBLKIO) $(LINKAGE) $(if $(DAEMON_SRC),$(DAEMON)) $(UNIT)
 
 deps:
@@ -93,6 +94,15 @@ check: test
 test-slurm: all
 	@BUILD=$(BUILD) tests/slurm/run.sh
 
+# libFuzzer harnesses under ASan/UBSan (clang): FUZZ_SECONDS per harness (default 60),
+# FUZZ_PARALLEL=2 runs two at once; FUZZ_SECONDS=0 replays the saved regressions only.
+fuzz:
+	@tests/fuzz/run.sh
+
+# make install into a temporary prefix, then the installed daemon answers /healthz.
+test-install:
+	@tests/install/run.sh
+
 # The kill -9 fault test at full size: 50 kills over 20 jobs.
 faults: all
 	@BUILD=$(BUILD) python3 tests/faults/kill9.py --kills 50 --jobs 20 --evals 300
@@ -121,6 +131,6 @@ install: $(LIBLK) $(LIBLKIO) $(LINKAGE) $(if $(DAEMON_SRC),$(DAEMON))
 	sed 's|@PREFIX@|$(PREFIX)|g' docker/linkaged.conf > $(DESTDIR)$(SYSCONFDIR)/linkage/linkaged.conf.sample
 
 clean:
-	rm -rf build build-san
+	rm -rf build build-san build-fuzz
 
 -include $(shell find $(BUILD)/obj -name '*.d' 2>/dev/null)

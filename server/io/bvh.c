@@ -121,10 +121,34 @@ static int perr(struct parser *ps, int line, const char *fmt, ...)
     return lk_error_set(ps->err, LK_EFORMAT, line, NULL, "line %d: %s", line, msg);
 }
 
+/* Whether `n` bytes of `s` are valid UTF-8 without NUL or control characters: joint
+ * names become component ids, which the assembly format must be able to carry. */
+static int plain_name(const char *s, size_t n)
+{
+    const unsigned char *u = (const unsigned char *)s;
+    for (size_t i = 0; i < n;) {
+        unsigned c = u[i];
+        size_t len = c < 0x80 ? 1 : (c >> 5) == 6 ? 2 : (c >> 4) == 14 ? 3 : (c >> 3) == 30 ? 4 : 0;
+        if (len == 0 || i + len > n || (len == 1 && (c < 0x20 || c == 0x7f)))
+            return 0;
+        for (size_t k = 1; k < len; k++)
+            if ((u[i + k] & 0xc0) != 0x80)
+                return 0;
+        if ((len == 2 && c < 0xc2) || (len == 3 && c == 0xe0 && u[i + 1] < 0xa0) ||
+            (len == 4 && (c > 0xf4 || (c == 0xf0 && u[i + 1] < 0x90))))
+            return 0; /* overlong or beyond U+10FFFF */
+        i += len;
+    }
+    return n > 0;
+}
+
 static int add_joint(struct parser *ps, const char *name, size_t n, int parent, int end,
                      int line)
 {
     struct lk_bvh *b = ps->b;
+    if (!end && !plain_name(name, n))
+        return lk_error_set(ps->err, LK_EFORMAT, line, NULL,
+                            "line %d: a joint name must be printable UTF-8 text", line);
     if (b->n_joints >= LK_BVH_MAX_JOINTS)
         return lk_error_set(ps->err, LK_ETOOBIG, line, NULL, "line %d: more than %d joints",
                             line, LK_BVH_MAX_JOINTS);
