@@ -149,6 +149,7 @@ struct http_request {
     int64_t token_id;
     int token_kind; /* enum store_token_kind */
     enum http_cred cred;
+    int authorised; /* credentials and CSRF checked on the first call, before the body */
 
     /* Response. */
     int status;

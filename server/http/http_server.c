@@ -249,10 +249,12 @@ static int dispatch(struct http_request *rq)
         return http_static(rq);
     const struct http_route *r = &http_routes[rq->route];
 
-    if (r->auth == HTTP_AUTH_USER && http_authenticate(rq) != 0)
-        return rq->status;
-    if (csrf_check(rq) != 0)
-        return rq->status;
+    if (!rq->authorised) {
+        if (r->auth == HTTP_AUTH_USER && http_authenticate(rq) != 0)
+            return rq->status;
+        if (csrf_check(rq) != 0)
+            return rq->status;
+    }
 
     if (r->body) {
         if (rq->body_len == 0)
@@ -362,6 +364,17 @@ static enum MHD_Result access_cb(void *cls, struct MHD_Connection *conn, const c
                     return MHD_NO;
                 rq->body_cap = (size_t)n + 1;
             }
+        }
+        /* Credentials and the CSRF check before any body byte is read: an anonymous or
+         * cross-site client cannot make the server take in megabytes first. */
+        if (rq->route >= 0) {
+            const struct http_route *r = &http_routes[rq->route];
+            if ((r->auth == HTTP_AUTH_USER && http_authenticate(rq) != 0) ||
+                csrf_check(rq) != 0) {
+                rq->too_large = 1; /* answered early: the connection closes unread */
+                return send_response(srv, rq);
+            }
+            rq->authorised = 1;
         }
         return MHD_YES;
     }

@@ -1717,6 +1717,23 @@ def character_motion_in_3d():
            "character.linkages[0]")
     expect(w.c["anon"].post("/api/v1/characters/motion", {"character": doc}), 401)
 
+
+@test
+def credentials_checked_before_the_body():
+    w = world()
+    t0 = time.time()
+    status, head, body = raw_http(
+        w.d.port, b"POST /api/v1/projects/%s/designs HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+        b"Content-Type: application/json\r\nContent-Length: 4000000\r\n\r\n" % w.project.encode())
+    eq(status, 401, "anonymous upload answered before its body")
+    check(time.time() - t0 < 5, "no 4 MB read first")
+    check("close" in head.lower(), "the connection closes instead of reading the body")
+    # A cookie write without the CSRF header is refused the same way.
+    c = w.c["owner"]
+    r = c.req("POST", "/api/v1/teams", {"name": "x"}, auth=False,
+              headers={"Cookie": "lk_session=" + c.token})
+    check(r.status in (401, 403), "cookie write without X-Requested-With: %d" % r.status)
+
 def main(argv):
     filters = argv[1:]
     make_web()
