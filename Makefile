@@ -86,7 +86,7 @@ test: deps-test all
 
 # Tests plus the structural checks: the core references no I/O library.
 check: test
-	@if nm -u $(LIBLK) | grep -E 'json_|MHD_|sqlite3_|uv_|printf$$|fopen|exit$$' ; then \
+	@if nm -u $(LIBLK) | grep -E ' (json_|MHD_|sqlite3_|uv_)| (printf|fprintf|puts|fopen|fwrite|exit)$$' ; then \
 	    echo "check: liblk.a references I/O symbols (above)"; exit 1; fi
 	@echo "check: liblk.a is free of I/O"
 

@@ -111,6 +111,14 @@ export const commitAuxiliary = (id, version, auxiliary) =>
     post(`${BASE}/designs/${enc(id)}/steps`, { version, auxiliary });
 export const checkout = (id, version, step) =>
     post(`${BASE}/designs/${enc(id)}/checkout`, { version, step: String(step) });
+/* Shape the links of the current step as curves, a new step: {design}. `links`: optional
+ * per-link tensions {componentId: tension}. */
+export const shapeLinks = (id, version, tension, links) =>
+    post(`${BASE}/designs/${enc(id)}/shape`, { version, tension, ...(links ? { links } : {}) });
+/* A design from a BVH upload: {name, bvh, chain, plane?, frames?: [a, b], samples?, scale?,
+ * units?} -> {design}. */
+export const createDesignFromBvh = (projectId, body) =>
+    post(`${BASE}/projects/${enc(projectId)}/designs/bvh`, body);
 /* The current step as a file: {text, filename}. */
 export async function exportDesign(id, format = 'json') {
     const r = await request('GET', `${BASE}/designs/${enc(id)}/export?format=${enc(format)}`,

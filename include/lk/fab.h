@@ -11,7 +11,9 @@
  * `outline`, that polygon. Its key points are the ends of its `segment` and its pins;
  * the segment is a bar, and every other key point is joined, nearest first, by a bar to
  * the nearest point of the bars so far (or of the outline). Bars have half the bar width
- * as radius; every pin carries a boss. docs/FABRICATION.md has the details.
+ * as radius; every pin carries a boss. A shaped link (lk/shape.h) replaces the segment
+ * bar by its curve through its pins, and joins the segment's ends like other key points.
+ * docs/FABRICATION.md has the details.
  *
  * Ownership: structs here own their arrays; each has a _release() that frees contents.
  * Thread-safety: plain data and reentrant functions; safe from any thread on distinct
@@ -26,11 +28,16 @@
 #include "lk/err.h"
 #include "lk/solve.h"
 
+struct lk_shape; /* lk/shape.h */
+
 struct lk_fab_options {
     double bar_width;   /* W; <= 0: 0.08 L (L = the assembly's characteristic length) */
     double boss_radius; /* R; <= 0: 0.07 L; raised to cover the bar's ends if smaller */
     double pin_radius;  /* footprint of a pin shaft and its spacers; <= 0: R */
     int arc_segments;   /* polygon segments per full circle; 0: 48 */
+    /* Curved links (borrowed, may be NULL): a shaped component's bars follow its curve,
+     * a chain of capsules along lk_shape_polyline(), instead of the straight tree. */
+    const struct lk_shape *shape;
 };
 
 struct lk_fab_capsule {
@@ -220,5 +227,13 @@ int lk_export_set_extra_int(char **extra, const char *key, long value);
 
 /* Set or replace field `key` in *extra to the JSON text `json`. 0, LK_EINVAL, LK_ENOMEM. */
 int lk_export_set_extra_json(char **extra, const char *key, const char *json);
+
+/*
+ * lk_fab_init() with the curved links of the file: when `o` names no shape, the
+ * components' "shape" fields (lk_shape_read()) are used. The parts keep no reference
+ * to them. 0 or a negative code with `err` set.
+ */
+int lk_export_fab_init(struct lk_fab *f, const struct lk_assembly *a,
+                       const struct lk_fab_options *o, struct lk_error *err);
 
 #endif

@@ -69,7 +69,7 @@ static int compute_layers(const char *cmd, const char *file, const struct lk_ass
 {
     struct lk_error err;
     lk_error_clear(&err);
-    if (lk_fab_init(f, a, &g->fab, &err))
+    if (lk_export_fab_init(f, a, &g->fab, &err))
         return cli_fail_err(cmd, file, &err);
     struct lk_motion m;
     struct lk_sim_options so = {.samples = (int)g->samples, .flags = LK_SIM_NO_SIGMA};
@@ -342,7 +342,7 @@ static int run_export(int argc, char **argv)
     lk_error_clear(&err);
     int *layers = NULL, valid = 1;
     if (have) {
-        if (lk_fab_init(&f, &a, &g.fab, &err)) {
+        if (lk_export_fab_init(&f, &a, &g.fab, &err)) {
             rc = cli_fail_err("export", file, &err);
             lk_assembly_release(&a);
             return rc;

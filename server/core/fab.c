@@ -11,6 +11,7 @@
 #include <string.h>
 
 #include "lk/fab.h"
+#include "lk/shape.h"
 
 #define PI 3.14159265358979323846
 
@@ -158,7 +159,8 @@ static double to_structure(const struct lk_fab_part *p, int n_bars, const double
     return best;
 }
 
-static int build_part(struct lk_fab *f, const struct lk_assembly *a, int ci, double eps)
+static int build_part(struct lk_fab *f, const struct lk_assembly *a, int ci, double eps,
+                      const struct lk_shape *sh)
 {
     struct lk_fab_part *p = &f->parts[ci];
     const struct lk_component *c = &a->comps[ci];
@@ -202,10 +204,53 @@ static int build_part(struct lk_fab *f, const struct lk_assembly *a, int ci, dou
             p->hole_pin[p->n_holes++] = k;
         }
     }
-    /* The tree of bars: the segment, then each pin joined nearest first. */
+    /* The tree of bars: the segment (or a shaped link's curve), then each pin joined
+     * nearest first. */
     int n_bars = 0;
-    if (c->has_segment &&
-        hypot(c->segment[1][0] - c->segment[0][0], c->segment[1][1] - c->segment[0][1]) > eps) {
+    int li = sh && ci < sh->n_comps ? sh->link[ci] : -1;
+    if (li >= 0 && sh->links[li].n >= 2) {
+        double *poly = NULL;
+        int np = lk_shape_polyline(&sh->links[li], 0.01 * f->bar_width, &poly);
+        if (np < 0)
+            return np;
+        for (int k = 0; k + 1 < np; k++) {
+            if (hypot(poly[2 * k + 2] - poly[2 * k], poly[2 * k + 3] - poly[2 * k + 1]) <= eps)
+                continue;
+            if ((rc = add_cap(p, &cap, poly + 2 * k, poly + 2 * k + 2, rbar))) {
+                free(poly);
+                return rc;
+            }
+            n_bars++;
+        }
+        free(poly);
+        /* The segment's ends are key points like the pins: joined nearest first. */
+        int joined[2] = {!c->has_segment, !c->has_segment};
+        for (;;) {
+            int e = -1;
+            double bd = INFINITY, bn[2] = {0, 0};
+            for (int k = 0; k < 2; k++) {
+                double nr[2] = {0, 0}, d;
+                if (joined[k])
+                    continue;
+                d = to_structure(p, n_bars, c->segment[k], nr);
+                if (d < bd) {
+                    bd = d;
+                    e = k;
+                    bn[0] = nr[0];
+                    bn[1] = nr[1];
+                }
+            }
+            if (e < 0)
+                break;
+            joined[e] = 1;
+            if (bd > eps) {
+                if ((rc = add_cap(p, &cap, bn, c->segment[e], rbar)))
+                    return rc;
+                n_bars++;
+            }
+        }
+    } else if (c->has_segment && hypot(c->segment[1][0] - c->segment[0][0],
+                                       c->segment[1][1] - c->segment[0][1]) > eps) {
         if ((rc = add_cap(p, &cap, c->segment[0], c->segment[1], rbar)))
             return rc;
         n_bars = 1;
@@ -280,7 +325,7 @@ int lk_fab_init(struct lk_fab *f, const struct lk_assembly *a, const struct lk_f
         return lk_error_set(err, LK_ENOMEM, -1, NULL, "out of memory");
     f->n_parts = a->n_comps;
     for (int i = 0; i < a->n_comps; i++)
-        if (build_part(f, a, i, 1e-9 * L)) {
+        if (build_part(f, a, i, 1e-9 * L, o->shape)) {
             lk_fab_release(f);
             return lk_error_set(err, LK_ENOMEM, -1, NULL, "out of memory");
         }

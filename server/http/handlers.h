@@ -46,6 +46,10 @@ int http_h_design_export(struct http_request *rq);
 int http_h_design_candidates(struct http_request *rq);
 int http_h_design_commit(struct http_request *rq);
 
+/* http_shape.c, http_bvh.c */
+int http_h_design_shape(struct http_request *rq);
+int http_h_design_bvh(struct http_request *rq);
+
 /* http_character.c */
 int http_h_character_motion(struct http_request *rq);
 
@@ -66,6 +70,7 @@ int http_h_job_result(struct http_request *rq);
 extern const struct http_schema http_s_signup, http_s_signin, http_s_token_create,
     http_s_team_create, http_s_member_add, http_s_member_update, http_s_project_create,
     http_s_project_update, http_s_design_create, http_s_checkout, http_s_candidates,
-    http_s_commit, http_s_optimize, http_s_job_progress, http_s_job_result, http_s_character;
+    http_s_commit, http_s_optimize, http_s_job_progress, http_s_job_result, http_s_character,
+    http_s_design_shape, http_s_design_bvh;
 
 #endif

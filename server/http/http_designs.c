@@ -20,6 +20,7 @@
 #include <unistd.h>
 
 #include "http/handlers.h"
+#include "http/http_designs.h"
 #include "lk/candidates.h"
 #include "lk/fab.h"
 #include "lk/io.h"
@@ -981,4 +982,33 @@ int http_h_design_commit(struct http_request *rq)
     if (rc != STORE_OK)
         return http_internal(rq, "step add");
     return answer_design(rq, 201, &d);
+}
+
+/* ------------------------------------------------------------------------------------ */
+/* Shared with the finishing routes (http_designs.h)                                    */
+/* ------------------------------------------------------------------------------------ */
+
+int http_design_load(struct http_request *rq, struct store_design *d)
+{
+    return load_design(rq, d);
+}
+
+int http_design_base_version(struct http_request *rq, int64_t *out)
+{
+    return base_version(rq, out) != 0 ? rq->status : 0;
+}
+
+int http_design_answer(struct http_request *rq, int status, const struct store_design *d)
+{
+    return answer_design(rq, status, d);
+}
+
+int http_design_stale(struct http_request *rq, const struct store_design *d, int64_t version)
+{
+    return answer_stale(rq, d, version);
+}
+
+char *http_design_joint_motors(const struct lk_assembly *a)
+{
+    return joint_motors(a);
 }

@@ -70,6 +70,18 @@ SCHEMA(http_s_job_result, "JobResult",
        {"progress", HTTP_F_OBJECT, 0, "the final progress"},
        {"error", HTTP_F_STRING, 0, "why the run failed (instead of an assembly)"});
 
+SCHEMA(http_s_design_shape, "DesignShape",
+       {"version", HTTP_F_INT, 0, "the design version this is based on (or If-Match)"},
+       {"tension", HTTP_F_NUMBER, 0, "tension of every link, 0 (straight) to 100, default 1"},
+       {"links", HTTP_F_OBJECT, 0, "per-link tensions {\"component id\": tension}"});
+SCHEMA(http_s_design_bvh, "DesignFromBvh", {"name", HTTP_F_STRING, 1, "design name"},
+       {"bvh", HTTP_F_STRING, 1, "the BVH file's text (HIERARCHY and MOTION)"},
+       {"chain", HTTP_F_ARRAY, 1, "joint names, proximal first; J:end for an End Site"},
+       {"plane", HTTP_F_STRING, 0, "sagittal, frontal, transverse or auto (default)"},
+       {"frames", HTTP_F_ARRAY, 0, "[A, B]: the cycle's frames (0-based); default: found"},
+       {"samples", HTTP_F_INT, 0, "samples per cycle, 8 to 2000, default 100"},
+       {"scale", HTTP_F_NUMBER, 0, "length factor, default 1 (BVH units)"},
+       {"units", HTTP_F_STRING, 0, "the document's units, such as \"cm\""});
 SCHEMA(http_s_character, "CharacterMotion",
        {"character", HTTP_F_OBJECT, 1,
         "a linkage-character document (docs/CHARACTER.md) with inline assemblies"});
@@ -164,6 +176,15 @@ const struct http_route http_routes[] = {
     {HTTP_POST, "/api/v1/designs/{design}/steps", http_h_design_commit, 64 * KIB,
      HTTP_AUTH_USER, &http_s_commit, "Commit a candidate or an auxiliary link (editor)",
      "designs", 201, "403,404,409,422,428"},
+
+    {HTTP_POST, "/api/v1/designs/{design}/shape", http_h_design_shape, SMALL,
+     HTTP_AUTH_USER, &http_s_design_shape,
+     "Shape the links of the current step as curves: a new step (editor)", "designs", 201,
+     "403,404,409,422,428"},
+    {HTTP_POST, "/api/v1/projects/{project}/designs/bvh", http_h_design_bvh,
+     16 * 1024 * KIB, HTTP_AUTH_USER, &http_s_design_bvh,
+     "Create a design from a BVH motion-capture chain (editor)", "designs", 201,
+     "403,404,422"},
 
     /* Multi-plane characters. */
     {HTTP_POST, "/api/v1/characters/motion", http_h_character_motion, ASSEMBLY_LIMIT * 4,

@@ -13,6 +13,7 @@
 #include <string.h>
 
 #include "lk/fab.h"
+#include "lk/shape.h"
 
 /* Growing output buffer with a hard cap (1 GiB); frees itself on failure. */
 struct obuf {
@@ -148,6 +149,25 @@ int lk_export_set_extra_int(char **extra, const char *key, long value)
     char buf[32];
     snprintf(buf, sizeof buf, "%ld", value);
     return lk_export_set_extra_json(extra, key, buf);
+}
+
+int lk_export_fab_init(struct lk_fab *f, const struct lk_assembly *a,
+                       const struct lk_fab_options *o, struct lk_error *err)
+{
+    struct lk_fab_options opt = {0};
+    if (o)
+        opt = *o;
+    if (opt.shape)
+        return lk_fab_init(f, a, &opt, err);
+    struct lk_shape sh;
+    if (lk_shape_read(&sh, a)) {
+        memset(f, 0, sizeof *f);
+        return lk_error_set(err, LK_ENOMEM, -1, NULL, "out of memory");
+    }
+    opt.shape = sh.n_links ? &sh : NULL;
+    int rc = lk_fab_init(f, a, &opt, err);
+    lk_shape_release(&sh);
+    return rc;
 }
 
 /* ---------------------------------------------------------------- shared */
@@ -688,7 +708,7 @@ int lk_export_auto(const struct lk_assembly *a, enum lk_export_format fmt,
     struct lk_fab f;
     struct lk_fab_collisions col = {0};
     struct lk_fab_layers lay = {0};
-    int rc = lk_fab_init(&f, a, fo, err);
+    int rc = lk_export_fab_init(&f, a, fo, err);
     if (rc)
         return rc;
     if (!have) {

@@ -137,6 +137,10 @@ def in_poly(p, poly):
     return inside
 
 def sampled_area(part, out):
+    """Material area by a grid of spacing W/25 over the part (numpy, same rules as a
+    point-by-point test: inside the outline, a bar of half width W/2, a disc or a bar's
+    end circle, and outside every pin hole)."""
+    import numpy as np
     W = pj['bar_width']
     bars = [c for c in part['capsules'] if c['a'] != c['b']]
     discs = [c for c in part['capsules'] if c['a'] == c['b']]
@@ -145,22 +149,39 @@ def sampled_area(part, out):
     if out:
         xs += [q[0] for q in out]; ys += [q[1] for q in out]
     h = W / 25
-    n = 0
-    y = min(ys) + h / 2
-    while y < max(ys):
-        x = min(xs) + h / 2
-        while x < max(xs):
-            q = (x, y)
-            inside = (out is not None and in_poly(q, out)) or \
-                any(point_seg(q, c['a'], c['b']) < W / 2 for c in bars) or \
-                any(math.hypot(x - c['a'][0], y - c['a'][1]) < c['r'] for c in discs) or \
-                any(math.hypot(x - c['a'][0], y - c['a'][1]) < c['r'] for c in bars) or \
-                any(math.hypot(x - c['b'][0], y - c['b'][1]) < c['r'] for c in bars)
-            if inside and not any(math.hypot(x - hl['at'][0], y - hl['at'][1]) < hl['d'] / 2 for hl in part['holes']):
-                n += 1
-            x += h
-        y += h
-    return n * h * h
+    gx = np.arange(min(xs) + h / 2, max(xs), h)
+    gy = np.arange(min(ys) + h / 2, max(ys), h)
+    X, Y = np.meshgrid(gx, gy)
+    inside = np.zeros(X.shape, dtype=bool)
+
+    def window(x0, y0, x1, y1):
+        """The grid slice covering the box, with its coordinates."""
+        i0, i1 = np.searchsorted(gy, y0), np.searchsorted(gy, y1, 'right')
+        j0, j1 = np.searchsorted(gx, x0), np.searchsorted(gx, x1, 'right')
+        return (slice(i0, i1), slice(j0, j1)), X[i0:i1, j0:j1], Y[i0:i1, j0:j1]
+
+    if out is not None:
+        for i in range(len(out)):
+            (x0, y0), (x1, y1) = out[i], out[i - 1]
+            if y1 == y0:
+                continue
+            cross = ((y0 > Y) != (y1 > Y)) & (X < (x1 - x0) * (Y - y0) / (y1 - y0) + x0)
+            inside ^= cross
+    for c in bars + discs:
+        (ax, ay), (bx, by), r = c['a'], c['b'], c['r']
+        w, x, y = window(min(ax, bx) - r, min(ay, by) - r, max(ax, bx) + r, max(ay, by) + r)
+        dx, dy = bx - ax, by - ay
+        l2 = dx * dx + dy * dy
+        hit = (np.hypot(x - ax, y - ay) < r) | (np.hypot(x - bx, y - by) < r)
+        if l2:
+            t = np.clip(((x - ax) * dx + (y - ay) * dy) / l2, 0, 1)
+            hit |= np.hypot(x - ax - t * dx, y - ay - t * dy) < W / 2
+        inside[w] |= hit
+    for hl in part['holes']:
+        r = hl['d'] / 2
+        w, x, y = window(hl['at'][0] - r, hl['at'][1] - r, hl['at'][0] + r, hl['at'][1] + r)
+        inside[w] &= ~(np.hypot(x - hl['at'][0], y - hl['at'][1]) < r)
+    return int(inside.sum()) * h * h
 
 area = {}
 worst = 0

@@ -86,6 +86,31 @@ for c in satyr-leg arm-wave dragon-wing dragon-tail; do
     fi
 done
 
+# --- Shaped links (linkage shape): less tangent change than straight bars, then the same
+# independent layer and export checks on the curved parts.
+for c in satyr-leg arm-wave; do
+    M="$tmp/$c-mech.json"
+    S="$tmp/$c-shaped.json"
+    if "$L" shape "$M" --tension 1.2 -o "$S" >"$tmp/out" 2>"$tmp/err" &&
+        "$PY" -c 'import json, sys
+s = json.load(open(sys.argv[1]))
+d = json.load(open(sys.argv[2]))
+shaped = [c for c in d["components"] if "shape" in c]
+assert s["after"]["mean"] < s["before"]["mean"] and s["after"]["cost"] < s["before"]["cost"], s
+assert len(shaped) == s["links"] >= 4 and d["shaping"]["tension"] == 1.2, (len(shaped), s)
+assert all(len(c["shape"]["pins"]) == len(c["shape"]["tangents"]) >= 2 for c in shaped)' \
+            "$tmp/out" "$S" 2>"$tmp/err"; then
+        ok "shape-$c"
+        echo "     shape-$c: $(cat "$tmp/out")"
+        tally < <("$PY" "$HERE/fab_check.py" "$L" "$S" "$tmp" 2>&1)
+    else
+        bad "shape-$c" "$(tail -c 300 "$tmp/err")"
+    fi
+done
+"$L" shape "$M" --link nosuch=1 -o "$tmp/x.json" 2>"$tmp/err"
+rc=$?; [ $rc -eq 2 ] && grep -q "no component 'nosuch'" "$tmp/err" && ok shape-bad-link ||
+    bad shape-bad-link "exit $rc: $(cat "$tmp/err")"
+
 # --- Export errors: a hole larger than its boss, a sheet smaller than a part.
 M="$tmp/satyr-leg-mech.json"
 "$L" export "$M" --format svg --bar-width 4 --boss 4 --hole 9 -o "$tmp/x.svg" 2>"$tmp/err"

@@ -6,3 +6,4 @@ export * from './overlay.js';
 export * from './grid.js';
 export * from './plot.js';
 export * from './scene.js';
+export * from './bvh.js';

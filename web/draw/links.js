@@ -6,9 +6,9 @@
  * view passed in; nothing here looks up a canvas.
  */
 import { toScreen } from '../geom/view.js';
-import { colors, roleStyle, sizes } from './style.js';
+import { colors, layerStyle, roleStyle, sizes } from './style.js';
 
-function pathOf(ctx, view, pts, closed) {
+function pathOf(ctx, view, pts, closed, spurs) {
     ctx.beginPath();
     pts.forEach((p, i) => {
         const q = toScreen(view, p);
@@ -16,16 +16,23 @@ function pathOf(ctx, view, pts, closed) {
         else ctx.lineTo(q[0], q[1]);
     });
     if (closed) ctx.closePath();
+    for (const sp of spurs || []) { /* a shaped link's straight bars to its segment ends */
+        const a = toScreen(view, sp[0]), b = toScreen(view, sp[1]);
+        ctx.moveTo(a[0], a[1]);
+        ctx.lineTo(b[0], b[1]);
+    }
 }
 
 /*
- * One component `comp` ({kind, points, role} in world coordinates, as from
- * sceneGeometry). Bars are drawn as a dark stroke with a lighter core and round caps,
- * outlines filled. `opts`: {size, fill, stroke, alpha, highlight (a colour for a halo)}.
+ * One component `comp` ({kind, points, spurs?, role, layer} in world coordinates, as from
+ * sceneGeometry). Bars (segments, pin polylines and the curves of shaped links with their
+ * spurs) are drawn as a dark stroke with a lighter core and round caps, outlines filled.
+ * `opts`: {size, fill, stroke, alpha, highlight (a colour for a halo), layers (colour by
+ * depth layer instead of role)}.
  */
 export function drawComponent(ctx, view, comp, opts = {}) {
     const size = opts.size || sizes.normal;
-    const st = roleStyle(comp.role);
+    const st = opts.layers ? layerStyle(comp.layer) : roleStyle(comp.role);
     const fill = opts.fill || st.fill;
     const stroke = opts.stroke || st.stroke;
     ctx.save();
@@ -56,16 +63,16 @@ export function drawComponent(ctx, view, comp, opts = {}) {
         ctx.stroke();
     } else {
         if (opts.highlight) {
-            pathOf(ctx, view, comp.points, false);
+            pathOf(ctx, view, comp.points, false, comp.spurs);
             ctx.strokeStyle = opts.highlight;
             ctx.lineWidth = size.bar + 8;
             ctx.stroke();
         }
-        pathOf(ctx, view, comp.points, false);
+        pathOf(ctx, view, comp.points, false, comp.spurs);
         ctx.strokeStyle = stroke;
         ctx.lineWidth = size.bar;
         ctx.stroke();
-        pathOf(ctx, view, comp.points, false);
+        pathOf(ctx, view, comp.points, false, comp.spurs);
         ctx.strokeStyle = fill;
         ctx.lineWidth = Math.max(1, size.bar - 3);
         ctx.stroke();
@@ -73,9 +80,15 @@ export function drawComponent(ctx, view, comp, opts = {}) {
     ctx.restore();
 }
 
-/* Every component, fixed ones (the body) first so bars are drawn over it. */
+/*
+ * Every component, fixed ones (the body) first so bars are drawn over it; with
+ * `opts.layers`, back to front by depth layer (components without one first), each in
+ * its layer's colour.
+ */
 export function drawComponents(ctx, view, comps, opts = {}) {
-    const order = [...comps].sort((a, b) => (b.fixed ? 1 : 0) - (a.fixed ? 1 : 0));
+    const depth = (c) => (c.layer === null || c.layer === undefined ? -1 : c.layer);
+    const order = [...comps].sort(opts.layers ? (a, b) => depth(a) - depth(b)
+        : (a, b) => (b.fixed ? 1 : 0) - (a.fixed ? 1 : 0));
     for (const c of order) {
         const extra = opts.highlight && opts.highlight[c.id];
         drawComponent(ctx, view, c, { ...opts, highlight: extra || null });

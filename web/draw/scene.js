@@ -36,7 +36,8 @@ export function crankHandle(model, pose) {
  * Draw `scene` on `ctx` through `view`. `scene`: {model, pose, targetPaths,
  * motionPaths, selection: {motor, a, b, hoverMotor, hoverComponent}, overlay (see
  * draw/overlay.js), hint: {pa, pb}, dyad: {pa, joint, pb} (an auxiliary link being
- * placed), compact, grid, units}. Returns the scene geometry
+ * placed), compact, grid, units, layers (colour the components by depth layer)}.
+ * Returns the scene geometry
  * (for hit-testing what was drawn).
  */
 export function drawScene(ctx, view, scene) {
@@ -50,7 +51,7 @@ export function drawScene(ctx, view, scene) {
     if (sel.hoverComponent) highlight[sel.hoverComponent] = 'rgba(245,158,11,0.35)';
     if (sel.a) highlight[sel.a] = 'rgba(245,158,11,0.7)';
     if (sel.b) highlight[sel.b] = 'rgba(245,158,11,0.7)';
-    drawComponents(ctx, view, g.components, { size, highlight,
+    drawComponents(ctx, view, g.components, { size, highlight, layers: !!scene.layers,
         alpha: scene.overlay ? 0.45 : 1 });
     const crank = crankHandle(scene.model, scene.pose);
     if (crank) drawCrank(ctx, view, crank.axle, crank.handle, crank.direction, { size });

@@ -33,6 +33,27 @@ export function roleStyle(role) {
     return roles[role] || roles.link;
 }
 
+/* Depth layers (docs/FABRICATION.md), back (0) to front: one hue each, repeating. */
+export const layerPalette = [
+    { fill: '#fde68a', stroke: '#b45309' },
+    { fill: '#a7f3d0', stroke: '#047857' },
+    { fill: '#bfdbfe', stroke: '#1d4ed8' },
+    { fill: '#fbcfe8', stroke: '#be185d' },
+    { fill: '#ddd6fe', stroke: '#6d28d9' },
+    { fill: '#fed7aa', stroke: '#c2410c' },
+    { fill: '#a5f3fc', stroke: '#0e7490' },
+    { fill: '#d9f99d', stroke: '#4d7c0f' },
+    { fill: '#fecaca', stroke: '#b91c1c' },
+    { fill: '#e5e7eb', stroke: '#374151' },
+];
+const noLayer = { fill: '#f1f5f9', stroke: '#94a3b8' };
+
+/* The style of depth layer `layer` (null: a component without one). */
+export function layerStyle(layer) {
+    if (layer === null || layer === undefined) return noLayer;
+    return layerPalette[layer % layerPalette.length];
+}
+
 export const sizes = {
     normal: { bar: 9, outline: 1.5, pin: 3.5, motor: 6.5, marker: 4, path: 1.75, target: 5 },
     compact: { bar: 4, outline: 1, pin: 1.6, motor: 3, marker: 2, path: 1, target: 3 },

@@ -1,8 +1,8 @@
 /*
  * Hit-testing on the design canvas in world coordinates: the distance from a point to a
  * segment, a polyline and a polygon, and the pick of what lies under the pointer among
- * motors (pins with a motor), markers and components (their segment, pin polyline or
- * outline). The geometry comes from model/assembly.js sceneGeometry(); tolerances are
+ * motors (pins with a motor), markers and components (their segment, pin polyline,
+ * curve or outline). The geometry comes from model/assembly.js sceneGeometry(); tolerances are
  * world lengths (a few CSS pixels turned into world units by the view).
  */
 import { distance } from './vec.js';
@@ -52,6 +52,9 @@ export function distToShape(p, shape) {
     case 'segment':
     case 'polyline':
         return distToPolyline(p, shape.points, false);
+    case 'curve': /* a shaped link: its curve and the spurs to its segment ends */
+        return Math.min(distToPolyline(p, shape.points, false),
+            ...(shape.spurs || []).map((sp) => distToSegment(p, sp[0], sp[1])));
     default:
         return shape.points.length ? distance(p, shape.points[0]) : Infinity;
     }

@@ -3,3 +3,4 @@ export * from './vec.js';
 export * from './view.js';
 export * from './hit.js';
 export * from './solve.js';
+export * from './shape.js';

@@ -11,6 +11,7 @@
  * know survive a round trip.
  */
 import { transform } from '../geom/vec.js';
+import { curvePolyline, nearestOnPolyline } from '../geom/shape.js';
 
 /* A document that is not a usable assembly. `path` names the offending field. */
 export class AssemblyError extends Error {
@@ -151,6 +152,12 @@ export function parseAssembly(doc) {
         pinsOf.get(p.a).push({ pin: p, q: p.qa });
         pinsOf.get(p.b).push({ pin: p, q: p.qb });
     }
+    doc.components.forEach((c, i) => {
+        const comp = components[i];
+        comp.layer = Number.isInteger(c.layer) && c.layer >= 0 ? c.layer : null;
+        comp.shape = readShape(c.shape, comp, pinById);
+        comp.curve = comp.shape ? curveOf(comp) : null;
+    });
 
     return {
         doc,
@@ -165,6 +172,53 @@ export function parseAssembly(doc) {
         target: doc.target && typeof doc.target === 'object' ? doc.target : null,
         pinsOf,
     };
+}
+
+/*
+ * The "shape" field of a component (docs/FABRICATION.md "Shaped links"): {tension, pins,
+ * tangents} with the local points of the named pins on this component, or null when the
+ * field is absent or does not fit the component (then the part is drawn straight, as
+ * the service treats it).
+ */
+function readShape(sh, comp, pinById) {
+    if (!sh || typeof sh !== 'object' || !Array.isArray(sh.pins) || !Array.isArray(sh.tangents) ||
+        sh.pins.length < 2 || sh.pins.length !== sh.tangents.length || comp.outline)
+        return null;
+    const tension = sh.tension === undefined ? 1 : sh.tension;
+    if (!isNum(tension) || tension < 0 || !sh.tangents.every(isNum)) return null;
+    const pts = [];
+    for (const id of sh.pins) {
+        const p = pinById.get(id);
+        if (!p || (p.a !== comp.id && p.b !== comp.id)) return null;
+        pts.push(p.a === comp.id ? p.qa : p.qb);
+    }
+    return { tension, pins: [...sh.pins], tangents: [...sh.tangents], points: pts };
+}
+
+/*
+ * The drawn curve of a shaped component in local coordinates: the polyline through its
+ * pins, and `spurs`, straight bars from the ends of its segment that the curve misses to
+ * the nearest point of the curve (as its fabricated part has them).
+ */
+function curveOf(comp) {
+    const sh = comp.shape;
+    const points = curvePolyline(sh.points, sh.tangents, sh.tension);
+    const spurs = [];
+    for (const e of comp.segment ? [comp.segment[0], comp.segment[comp.segment.length - 1]] : []) {
+        const n = nearestOnPolyline(points, e);
+        if (n.distance > 1e-9) spurs.push([n.point, [e[0], e[1]]]);
+    }
+    return { points, spurs };
+}
+
+/* The distinct depth layers of the model's components, ascending (docs/FABRICATION.md). */
+export function modelLayers(model) {
+    return [...new Set(model.components.map((c) => c.layer).filter((l) => l !== null))].sort((a, b) => a - b);
+}
+
+/* The number of shaped links (components with a "shape"). */
+export function shapedCount(model) {
+    return model.components.filter((c) => c.shape).length;
 }
 
 /* Ids of the joint motors (the ones motor replacement removes), in file order. */
@@ -195,11 +249,13 @@ export function pinWorld(model, pose, pin) {
 }
 
 /*
- * The drawing shape of component `comp` in local coordinates: its `segment`, else its
- * `outline`, else the polyline through its pins (a link without geometry), else a
- * point at its origin. {kind: 'segment' | 'outline' | 'polyline' | 'point', points}.
+ * The drawing shape of component `comp` in local coordinates: its curve when it is
+ * shaped (with `spurs`, see curveOf), else its `segment`, else its `outline`, else the
+ * polyline through its pins (a link without geometry), else a point at its origin.
+ * {kind: 'curve' | 'segment' | 'outline' | 'polyline' | 'point', points, spurs?}.
  */
 export function componentShape(model, comp) {
+    if (comp.curve) return { kind: 'curve', points: comp.curve.points, spurs: comp.curve.spurs };
     if (comp.segment) return { kind: 'segment', points: comp.segment };
     if (comp.outline) return { kind: 'outline', points: comp.outline };
     const pts = (model.pinsOf.get(comp.id) || []).map((e) => e.q);
@@ -210,7 +266,9 @@ export function componentShape(model, comp) {
 /* The shape of `comp` in world coordinates for `state`. */
 export function componentWorld(model, comp, state) {
     const s = componentShape(model, comp);
-    return { kind: s.kind, points: s.points.map((q) => transform(state, q)) };
+    const w = { kind: s.kind, points: s.points.map((q) => transform(state, q)) };
+    if (s.spurs) w.spurs = s.spurs.map((sp) => sp.map((q) => transform(state, q)));
+    return w;
 }
 
 /* World position of `marker` in `pose`. */
@@ -225,7 +283,10 @@ export function markerWorld(model, pose, marker) {
 export function sceneGeometry(model, pose) {
     const components = model.components.map((c) => {
         const w = componentWorld(model, c, stateOf(model, pose, c.id));
-        return { id: c.id, role: c.role, fixed: c.fixed, kind: w.kind, points: w.points };
+        const g = { id: c.id, role: c.role, fixed: c.fixed, kind: w.kind, points: w.points,
+            layer: c.layer };
+        if (w.spurs) g.spurs = w.spurs;
+        return g;
     });
     const pins = model.pins.map((p) => {
         const w = pinWorld(model, pose, p);

@@ -4,3 +4,4 @@ export * from './motion.js';
 export * from './candidate.js';
 export * from './history.js';
 export * from './auxiliary.js';
+export * from './bvh.js';

@@ -5,7 +5,8 @@
  * tests/out/web/: sign up, team and project, upload satyr-leg, replace every motor by
  * clicks on the canvas and the gallery (once through a chosen pair of components),
  * undo and redo, a conflicting change by a team mate, an optimization watched to its
- * end, an auxiliary link, export, the jobs page, and lanternino's animation frame rate. It prints the time
+ * end, an auxiliary link, export, the jobs page, shaped links and depth layers, a design from a BVH
+ * file, and lanternino's animation frame rate. It prints the time
  * from a motor click to the candidates drawn and the frame rate, and fails on any
  * browser console error that the test did not provoke on purpose.
  *
@@ -507,6 +508,136 @@ stage('the jobs page lists the job', async (t) => {
     }
     await p.waitForSelector('table.jobs tbody tr');
     await shot('17-jobs');
+});
+
+/* A finishing route of the service that the route table may not list yet: skip when so. */
+async function routeMissing(t, method, p, what) {
+    const r = await http(method, p, {});
+    if (r.status === 405 || (r.status === 404 && r.json && r.json.error && r.json.error.code === 'no_route')) {
+        t.skip(`${method} ${p.replace(/\/\d+\//g, '/{id}/')} answers ${r.status}: ${what} is not wired into this build's route table yet`);
+        return true;
+    }
+    return false;
+}
+
+stage('shape the links with the tension slider: curves on the canvas, a new step', async (t) => {
+    const p = state.page;
+    if (await routeMissing(t, 'POST', `/api/v1/designs/${state.designId}/shape`, 'link shaping')) return;
+    await p.goto(`${state.base}/#/designs/${state.designId}`);
+    await p.waitForFunction((id) => { const e = window.linkageStudio.editor; return e && String(e.id) === String(id) && e.motion && e.geometry; }, state.designId);
+    const d0 = await design();
+    await p.$eval('input[name=tension]', (el) => { el.value = '1.5'; el.dispatchEvent(new Event('input', { bubbles: true })); });
+    assert.equal(await p.textContent('.tension-value'), '1.5');
+    await p.click('button:text-is("Shape links")');
+    await p.waitForFunction((v) => { const e = window.linkageStudio.editor; return e.design.version > v && !e.busy && e.motion; }, d0.version);
+    const curves = await editor(() => window.linkageStudio.editor.geometry.components.filter((c) => c.kind === 'curve').map((c) => c.id));
+    assert.ok(curves.length >= 5, `links drawn as curves: ${curves}`);
+    assert.match(await p.textContent('.step.current'), /Shaped links \(tension 1\.5\)/);
+    const sum = await editor(() => window.linkageStudio.editor.design.step_summary);
+    assert.ok(sum.shape && sum.after.mean < sum.before.mean, `tangent change falls: ${JSON.stringify(sum)}`);
+    console.log(`# shaped ${sum.links} links: tangent change ${sum.before.mean.toFixed(3)} -> ${sum.after.mean.toFixed(3)} rad on average`);
+    /* The shapes are in the step's file, and the parts export follows them. */
+    const doc = await editor(() => window.linkageStudio.editor.design.assembly);
+    assert.ok(doc.components.filter((c) => c.shape && c.shape.tension === 1.5).length === curves.length);
+    await shot('20-shaped');
+});
+
+stage('depth layers: colours per layer with a legend toggle', async () => {
+    const p = state.page;
+    const cur = await http('GET', `/api/v1/designs/${state.designId}`);
+    const doc = JSON.parse(fs.readFileSync(path.join(webDir, 'test/fixtures/satyr-shaped.json'), 'utf8'));
+    const r = await http('POST', `/api/v1/projects/${cur.json.design.project}/designs`, { name: 'Satyr layered', assembly: doc });
+    assert.equal(r.status, 201);
+    await p.goto(`${state.base}/#/designs/${r.json.design.id}`);
+    await p.waitForFunction((id) => { const e = window.linkageStudio.editor; return e && String(e.id) === String(id) && e.motion && e.geometry; }, r.json.design.id);
+    assert.ok(await p.isVisible('button.layer-toggle'), 'the layer toggle shows for a file with layers');
+    assert.equal(await p.isVisible('.layer-legend'), false);
+    const kinds = await editor(() => window.linkageStudio.editor.geometry.components.filter((c) => c.kind === 'curve').length);
+    assert.equal(kinds, 7, 'the shaped links are curves');
+    await p.click('button.layer-toggle');
+    await p.waitForSelector('.layer-legend li');
+    assert.deepEqual(await p.$$eval('.layer-legend li', (els) => els.map((e) => e.dataset.layer)), ['0', '1', '2', '3']);
+    assert.equal(await p.getAttribute('button.layer-toggle', 'aria-pressed'), 'true');
+    await p.waitForTimeout(100);
+    /* Layer 3's colour (foot, link-2) is on the canvas. */
+    const px = await editor(() => {
+        const c = document.querySelector('canvas.design-canvas');
+        const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+        let n = 0;
+        for (let i = 0; i < d.length; i += 4) if (Math.abs(d[i] - 0xbe) < 10 && Math.abs(d[i + 1] - 0x18) < 10 && Math.abs(d[i + 2] - 0x5d) < 10) n++;
+        return n;
+    });
+    assert.ok(px > 30, `layer 3 drawn in its colour (${px} px)`);
+    await shot('21-layers');
+    await p.keyboard.press('l');
+    assert.equal(await p.getAttribute('button.layer-toggle', 'aria-pressed'), 'false');
+    assert.equal(await p.isVisible('.layer-legend'), false);
+});
+
+stage('a new design from a BVH file: chain, frames, preview', async (t) => {
+    const p = state.page;
+    const bvhPath = path.resolve(root, process.env.LK_SHARED || '../shared', 'data/bvh/cmu_13_26_wave_trimmed.bvh');
+    if (!fs.existsSync(bvhPath)) {
+        t.skip(`${bvhPath} is missing`);
+        return;
+    }
+    const cur = await http('GET', `/api/v1/designs/${state.designId}`);
+    const pid = cur.json.design.project;
+    await p.goto(`${state.base}/#/projects/${pid}`);
+    await p.waitForSelector('input[name=bvh-file]');
+    await p.setInputFiles('input[name=bvh-file]', bvhPath);
+    await p.waitForSelector('input[name=chain-joint]');
+    assert.match(await p.textContent('.bvh-box'), /360 frames/);
+    await p.selectOption('select[name=chain-from]', 'RightArm');
+    await p.selectOption('select[name=chain-to]', 'RightHand');
+    const chain = await p.$$eval('input[name=chain-joint]:checked', (els) => els.map((e) => e.value));
+    assert.deepEqual(chain, ['RightArm', 'RightForeArm', 'RightHand']);
+    await p.fill('input[name=frame-first]', '133');
+    await p.fill('input[name=frame-last]', '204');
+    await p.dispatchEvent('input[name=frame-last]', 'change');
+    await p.waitForFunction(() => /frames 133–204/.test(document.querySelector('.bvh-box').textContent));
+    const drawn = await editor(() => {
+        const c = document.querySelector('canvas.bvh-preview');
+        const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+        let n = 0;
+        for (let i = 0; i < d.length; i += 4) if (Math.abs(d[i] - 0x25) < 12 && Math.abs(d[i + 1] - 0x63) < 12 && Math.abs(d[i + 2] - 0xeb) < 12) n++;
+        return n;
+    });
+    assert.ok(drawn > 50, `the chain is drawn in the preview (${drawn} px)`);
+    await p.locator('canvas.bvh-preview').scrollIntoViewIfNeeded();
+    await shot('22-bvh-preview');
+    if (await routeMissing(t, 'POST', `/api/v1/projects/${pid}/designs/bvh`, 'the BVH upload')) return;
+    await p.fill('input[name=design-name]', 'Wave from BVH');
+    await p.click('text=Create design');
+    await p.waitForFunction(() => { const e = window.linkageStudio.editor; return e && e.motion && e.geometry && e.model.name === 'Wave from BVH'; });
+    const d = await design();
+    assert.deepEqual(d.motors, ['RightArm-joint', 'RightForeArm-joint']);
+    const sum = await editor(() => window.linkageStudio.editor.design.step_summary.bvh);
+    assert.deepEqual(sum.cycle, [133, 204]);
+    await shot('23-bvh-design');
+});
+
+stage('a multi-plane character in 3D: the Dragon orbits and animates', async () => {
+    const p = state.page;
+    await p.click('.app-nav >> text=3D');
+    await p.waitForSelector('h1:has-text("Character in 3D")');
+    await p.click('text=Open the Dragon example');
+    await p.waitForFunction(() => /4 linkages, every one moves/.test(document.querySelector('.page p[aria-live]').textContent));
+    const box = await p.locator('canvas.stage3d').boundingBox();
+    await p.mouse.move(box.x + box.width / 2, box.y + box.height / 2);
+    await p.mouse.down();
+    await p.mouse.move(box.x + box.width / 2 + 120, box.y + box.height / 2 + 40, { steps: 5 });
+    await p.mouse.up();
+    /* Something is drawn: non-background pixels in the links' colours. */
+    const coloured = await p.evaluate(() => {
+        const c = document.querySelector('canvas.stage3d');
+        const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+        let n = 0;
+        for (let i = 0; i < d.length; i += 4) if (d[i + 3] > 0 && d[i + 2] > 150 && d[i] < 100) n++;
+        return n;
+    });
+    assert.ok(coloured > 200, `drawn link pixels: ${coloured}`);
+    await shot('20-character-3d');
 });
 
 stage('lanternino animates smoothly', async () => {

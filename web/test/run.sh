@@ -58,7 +58,7 @@ run() {
 
 run unit "$here"/vec.test.js "$here"/view.test.js "$here"/hit.test.js "$here"/assembly.test.js \
     "$here"/motion.test.js "$here"/history.test.js "$here"/solve.test.js "$here"/draw.test.js \
-    "$here"/auxiliary.test.js
+    "$here"/auxiliary.test.js "$here"/shape.test.js "$here"/bvh.test.js "$here"/orbit.test.js
 run browser "$here"/browser.test.js
 
 fail=$((fail + fail_extra))

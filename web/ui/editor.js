@@ -2,7 +2,8 @@
  * The design editor: the canvas of the current step playing its motion, motor
  * replacement by clicks (a motor, then optionally the two components to join) with the
  * candidate gallery and its overlay on the canvas, the history tree with undo, redo and
- * branching, the sigma_min plot, optimization jobs and export.
+ * branching, the sigma_min plot, optimization jobs, link shaping (curves with a global
+ * tension), the depth layers as colours with their legend, and export.
  *
  * State lives here and flows one way: API answers set the design, its parsed model,
  * motion and step tree; the render loop draws from them every animation frame while
@@ -20,7 +21,7 @@ import { Gallery } from './gallery.js';
 import { HistoryView } from './historyview.js';
 import { Timeline } from './timeline.js';
 import { OptimizePanel } from './optimize.js';
-import { parseAssembly, sceneGeometry } from '../model/assembly.js';
+import { parseAssembly, sceneGeometry, modelLayers, shapedCount } from '../model/assembly.js';
 import { unwrapMotion, poseAt, targetPaths, motionBounds, lowPoints, wrapTime, minimum } from '../model/motion.js';
 import { candidateView } from '../model/candidate.js';
 import { History } from '../model/history.js';
@@ -29,7 +30,7 @@ import { hitTest } from '../geom/hit.js';
 import { toScreen, toWorldLength, visibleBounds } from '../geom/view.js';
 import { transform, untransform } from '../geom/vec.js';
 import { drawScene } from '../draw/scene.js';
-import { colors } from '../draw/style.js';
+import { colors, layerStyle } from '../draw/style.js';
 
 const CYCLE_SECONDS = 4;
 const CANDIDATES = 6;
@@ -70,6 +71,7 @@ class Editor {
         this.busy = false;
         this.conflict = null;
         this.aux = null; /* an auxiliary link being placed: {a, qa, b, qb, plan} */
+        this.showLayers = false; /* colour the components by depth layer */
         this.geometry = null;
         this.dirty = true;
         this.galleryDirty = false;
@@ -104,7 +106,10 @@ class Editor {
         const fitBtn = h('button', { type: 'button', onclick: () => this.fit(), 'aria-keyshortcuts': 'F', title: 'Fit to view (F)' }, 'Fit');
         const zin = h('button', { type: 'button', 'aria-label': 'Zoom in', title: 'Zoom in (+)', onclick: () => this.canvasCtl.zoomBy(1.25) }, '+');
         const zout = h('button', { type: 'button', 'aria-label': 'Zoom out', title: 'Zoom out (−)', onclick: () => this.canvasCtl.zoomBy(0.8) }, '−');
-        const legend = h('ul', { class: 'legend', 'aria-label': 'Legend' },
+        this.layerBtn = h('button', { type: 'button', class: 'layer-toggle', 'aria-pressed': 'false', hidden: true,
+            title: 'Colour the parts by depth layer (L)', 'aria-keyshortcuts': 'L', onclick: () => this.toggleLayers() }, 'Layers');
+        this.layerLegend = h('ul', { class: 'legend layer-legend', 'aria-label': 'Depth layers', hidden: true });
+        const legend = this.roleLegend = h('ul', { class: 'legend', 'aria-label': 'Legend' },
             h('li', {}, h('span', { class: 'swatch dot', style: { background: colors.motor } }), 'motor'),
             h('li', {}, h('span', { class: 'swatch line', style: { background: colors.target } }), 'target path'),
             h('li', {}, h('span', { class: 'swatch line', style: { background: colors.design } }), 'current motion'),
@@ -139,6 +144,15 @@ class Editor {
         this.auxCancel = h('button', { type: 'button', class: 'link', hidden: true, onclick: () => this.cancelAux() }, 'Cancel');
         const auxSec = h('section', { class: 'panel', 'aria-labelledby': 'aux-h' }, h('h2', { id: 'aux-h' }, 'Auxiliary link'),
             this.auxStatus, h('div', { class: 'button-row' }, this.auxPick, this.auxAdd, this.auxCancel));
+        this.shapeStatus = h('p', { class: 'hint', 'aria-live': 'polite' },
+            'Curve every link through its pins, with tangents chosen so that adjacent links flow into each other over the whole motion.');
+        this.tensionInput = h('input', { type: 'range', name: 'tension', min: '0', max: '3', step: '0.1', value: '1',
+            'aria-label': 'Tension of every link', oninput: () => { this.tensionOut.textContent = Number(this.tensionInput.value).toFixed(1); } });
+        this.tensionOut = h('output', { class: 'tension-value' }, '1.0');
+        this.shapeBtn = h('button', { type: 'button', class: 'primary', onclick: () => this.shapeLinks() }, 'Shape links');
+        const shapeSec = h('section', { class: 'panel', 'aria-labelledby': 'shape-h' }, h('h2', { id: 'shape-h' }, 'Shape links'),
+            this.shapeStatus, h('label', { class: 'range-row' }, 'Tension ', this.tensionInput, this.tensionOut),
+            h('div', { class: 'button-row' }, this.shapeBtn));
         const histEl = h('div');
         const histSec = h('section', { class: 'panel', 'aria-labelledby': 'history-h' }, h('h2', { id: 'history-h' }, 'History'), histEl);
         const optEl = h('div');
@@ -156,11 +170,11 @@ class Editor {
         clear(this.root, h('div', { class: 'editor' },
             h('div', { class: 'editor-main' },
                 h('div', { class: 'toolbar' }, h('div', { class: 'title-block' }, this.crumbs, h('div', { class: 'title-line' }, this.title, this.versionEl)),
-                    legend, h('div', { class: 'button-row view-buttons', role: 'group', 'aria-label': 'View' }, zout, zin, fitBtn)),
+                    legend, this.layerLegend, h('div', { class: 'button-row view-buttons', role: 'group', 'aria-label': 'View' }, this.layerBtn, zout, zin, fitBtn)),
                 this.banner,
                 h('div', { class: 'canvas-wrap' }, this.canvas, this.canvasTip),
                 timelineEl, plotEl, gallery),
-            h('aside', { class: 'editor-side', 'aria-label': 'Design tools' }, motorsSec, histSec, auxSec, optSec, expSec)));
+            h('aside', { class: 'editor-side', 'aria-label': 'Design tools' }, motorsSec, histSec, auxSec, shapeSec, optSec, expSec)));
 
         if (typeof ResizeObserver !== 'undefined') {
             this.resizeObs = new ResizeObserver(() => { this.dirty = true; });
@@ -248,6 +262,7 @@ class Editor {
             }
         }
         this.targets = targetPaths(this.model, this.motion);
+        this.updateLayers();
         if (stepChanged && this.canvasCtl.fitted && !this.inView(motionBounds(this.model, this.motion))) this.fit();
         this.timeline.setSamples(this.motion ? this.motion.samples : this.model.samples);
         const sig = this.motion && this.motion.sigma_min;
@@ -269,6 +284,7 @@ class Editor {
         for (const [sel2, val] of [[this.pickA, this.selection.a], [this.pickB, this.selection.b]]) {
             clear(sel2, h('option', { value: '' }, 'any'), comps.map((c) => h('option', { value: c, selected: c === val }, c)));
         }
+        this.shapeBtn.disabled = this.busy || !this.model;
         const hasMotor = !!this.selection.motor;
         this.pickA.disabled = this.pickB.disabled = this.pairBtn.disabled = this.allBtn.disabled = !hasMotor;
         this.updateStatus();
@@ -565,6 +581,58 @@ class Editor {
         }
     }
 
+    /* ------------------------------------------------------------------ shapes and layers */
+
+    /* The layer toggle and legend for the current model's "layer" fields. */
+    updateLayers() {
+        const layers = this.model ? modelLayers(this.model) : [];
+        this.layerBtn.hidden = layers.length === 0;
+        if (!layers.length) this.showLayers = false;
+        this.layerBtn.setAttribute('aria-pressed', this.showLayers ? 'true' : 'false');
+        const unlayered = this.model ? this.model.components.filter((c) => c.layer === null).length : 0;
+        clear(this.layerLegend, ...layers.map((l) => h('li', { 'data-layer': String(l) },
+            h('span', { class: 'swatch line', style: { background: layerStyle(l).stroke } }),
+            l === 0 ? 'layer 0 (back)' : `layer ${l}`)),
+        unlayered && layers.length ? h('li', {}, h('span', { class: 'swatch line', style: { background: layerStyle(null).stroke } }), 'no layer') : null);
+        this.layerLegend.hidden = !this.showLayers;
+        this.roleLegend.hidden = this.showLayers; /* the layer legend takes its place */
+        const n = this.model ? shapedCount(this.model) : 0;
+        const s = this.model && this.model.doc.shaping;
+        this.shapeStatus.textContent = n
+            ? `${n} link${n === 1 ? ' is' : 's are'} shaped${s && Number.isFinite(s.tension) ? ` (tension ${s.tension})` : ''}` +
+              (s && s.after && s.before ? `: tangent change ${s.before.mean.toFixed(2)} → ${s.after.mean.toFixed(2)} rad on average.` : '.') +
+              ' Shape again with another tension, or undo to straight bars.'
+            : 'Curve every link through its pins, with tangents chosen so that adjacent links flow into each other over the whole motion.';
+    }
+
+    toggleLayers() {
+        if (this.layerBtn.hidden) return;
+        this.showLayers = !this.showLayers;
+        this.updateLayers();
+        this.dirty = true;
+    }
+
+    async shapeLinks() {
+        if (this.busy || !this.design) return;
+        const tension = Number(this.tensionInput.value);
+        this.busy = true;
+        this.renderSide();
+        try {
+            const r = await api.shapeLinks(this.id, this.design.version, tension);
+            await this.applyDesign(r.design);
+            const s = r.design.step_summary || {};
+            toast(s.after ? `Links shaped (tension ${tension.toFixed(1)}): tangent change ${s.before.mean.toFixed(2)} → ${s.after.mean.toFixed(2)} rad on average.`
+                : 'Links shaped.');
+            this.hideBanner();
+        } catch (e) {
+            if (e && (e.code === 'no_route' || e.status === 405)) toast(describeError(e, 'shape'));
+            else this.failed(e, 'shape');
+        } finally {
+            this.busy = false;
+            this.renderSide();
+        }
+    }
+
     /* ------------------------------------------------------------------ history */
 
     undo() {
@@ -768,6 +836,8 @@ class Editor {
             this.clearSelection();
         } else if ((k === 'f' || k === 'F') && !mod) {
             this.fit();
+        } else if ((k === 'l' || k === 'L') && !mod) {
+            this.toggleLayers();
         }
     }
 
@@ -803,6 +873,7 @@ class Editor {
             selection: { motor: this.selection.motor, a: this.selection.a, b: this.selection.b,
                 hoverMotor: this.hover.motor, hoverComponent: this.hover.component },
             dyad: this.dyadAt(pose),
+            layers: this.showLayers,
             ...ov,
         }));
     }
@@ -857,6 +928,7 @@ class Editor {
         if (kind === 'component') {
             const p = it.points;
             w = p.length >= 2 && it.kind !== 'outline' ? [(p[0][0] + p[1][0]) / 2, (p[0][1] + p[1][1]) / 2] : p[0];
+            if (it.kind === 'curve') w = p[Math.floor(p.length / 2)]; /* on the curve, away from pins */
             if (it.kind === 'outline') {
                 /* The centroid of the outline's vertices. */
                 w = [p.reduce((a, q) => a + q[0], 0) / p.length, p.reduce((a, q) => a + q[1], 0) / p.length];

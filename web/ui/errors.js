@@ -8,6 +8,8 @@ const FIELD_NAMES = {
     email: 'email', password: 'password', name: 'name', role: 'role', evals: 'evaluations',
     seed: 'seed', priority: 'priority', not_before: 'start time', motor: 'motor',
     a: 'first component', b: 'second component', candidate: 'candidate', count: 'count',
+    tension: 'tension', chain: 'joint chain', frames: 'frame range', bvh: 'BVH file',
+    plane: 'plane', samples: 'samples',
 };
 
 function fieldName(f) {
@@ -41,6 +43,10 @@ export function describeError(err, context = '') {
         return 'The browser refused to send this change safely. Reload the page and try again.';
     case 'not_found':
     case 'no_route':
+        if (err.code === 'no_route' && context === 'shape')
+            return 'This server cannot shape links yet (its route is missing). Your design is unchanged.';
+        if (err.code === 'no_route' && context === 'bvh')
+            return 'This server cannot make designs from BVH files yet (its route is missing).';
         if (err.field === 'step') return 'That step is not part of this design (any more).';
         return 'This no longer exists, or you are not a member of its team.';
     case 'user_not_found':
@@ -74,6 +80,16 @@ export function describeError(err, context = '') {
     case 'simulation_failed':
         return `The current step cannot be moved through a whole cycle: ${msg}. ` +
             'Undo to a step that works.';
+    case 'invalid_bvh':
+        return `This BVH file cannot be read: ${msg}.`;
+    case 'unknown_joint':
+        return `The chain names a joint the file does not have: ${msg}.`;
+    case 'nothing_to_shape':
+        return 'There is nothing to shape: no component has two or more pins.';
+    case 'method_not_allowed':
+        return context === 'shape' || context === 'bvh'
+            ? 'This server does not offer that yet (its route is missing).'
+            : `The request was not understood: ${msg}.`;
     case 'nothing_to_optimize':
         return 'There is nothing to optimize yet: replace at least one motor with a link first.';
     case 'job_finished':

@@ -21,6 +21,7 @@ export function stepLabel(node) {
     case 'optimize':
         return 'Optimized';
     case 'upload':
+        if (s.shape) return `Shaped links${Number.isFinite(s.tension) ? ` (tension ${s.tension})` : ''}`;
         return 'Uploaded';
     default:
         return node.kind.charAt(0).toUpperCase() + node.kind.slice(1);
@@ -32,6 +33,8 @@ export function stepDetail(node) {
     const parts = [];
     const err = s.step_marker_rms ?? s.marker_rms_after ?? s.marker_rms;
     if (Number.isFinite(err)) parts.push(`error ${percent(err)}`);
+    if (s.shape && s.after && Number.isFinite(s.after.mean))
+        parts.push(`tangent change ${s.after.mean.toFixed(2)} rad`);
     const left = node.motorsRemaining.length;
     parts.push(left ? `${left} motor${left === 1 ? '' : 's'} left` : 'no motors left');
     return parts.join(' · ');
