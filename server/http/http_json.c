@@ -11,6 +11,7 @@
 #include <time.h>
 
 #include "http/http.h"
+#include "store/store.h"
 
 /* ------------------------------------------------------------------------------------ */
 /* Responses                                                                            */
@@ -140,6 +141,14 @@ int http_error_field(struct http_request *rq, int status, const char *code,
 
 int http_internal(struct http_request *rq, const char *what)
 {
+    if (store_unwritable()) {
+        http_log(HTTP_LOG_ERROR, "%s %s: storage refuses writes (%s)", rq->method,
+                 rq->route_label, what);
+        http_add_header(rq, "Retry-After", "60");
+        return http_error(rq, 503, "storage_unavailable",
+                          "the database cannot take changes right now (disk full or "
+                          "read-only); nothing was changed, and reading still works");
+    }
     http_log(HTTP_LOG_ERROR, "%s %s: internal error (%s)", rq->method, rq->route_label,
              what);
     return http_error(rq, 500, "internal", "internal error");

@@ -62,11 +62,24 @@ void store__log(enum store_log_level level, const char *fmt, ...)
     logger(level, buf);
 }
 
+/* Whether this thread's last store failure was the storage refusing writes. */
+static _Thread_local int last_unwritable;
+
 int store__fail(sqlite3 *db, int rc, const char *what)
 {
     store__log(STORE_LOG_ERROR, "%s: %s (%d)", what,
                db ? sqlite3_errmsg(db) : "no database", rc);
+    int primary = rc & 0xff;
+    last_unwritable = primary == SQLITE_FULL || primary == SQLITE_READONLY ||
+                      primary == SQLITE_IOERR || primary == SQLITE_CANTOPEN;
     return STORE_ERROR;
+}
+
+int store_unwritable(void)
+{
+    int v = last_unwritable;
+    last_unwritable = 0;
+    return v;
 }
 
 /* ------------------------------------------------------------------------------------ */
@@ -106,6 +119,13 @@ static sqlite3 *open_conn(int autocheckpoint)
                                 : "PRAGMA wal_autocheckpoint=0") != SQLITE_OK) {
         sqlite3_close(db);
         return NULL;
+    }
+    /* Fault tests: a database that cannot grow past N pages behaves like a full disk. */
+    const char *maxp = getenv("LINKAGED_TEST_MAX_PAGE_COUNT");
+    if (maxp && *maxp) {
+        char sql[64];
+        snprintf(sql, sizeof sql, "PRAGMA max_page_count=%ld", strtol(maxp, NULL, 10));
+        exec(db, sql);
     }
     return db;
 }

@@ -52,6 +52,10 @@ void store_close(void);
 /* The calling thread's connection (opened on first use), or NULL on failure. */
 struct sqlite3 *store_db(void);
 
+/* Whether the calling thread's last STORE_ERROR came from storage that refuses writes
+ * (disk full, read-only, I/O error); reading it clears it. */
+int store_unwritable(void);
+
 /* The highest applied migration version, or -1. */
 int store_schema_version(void);
 

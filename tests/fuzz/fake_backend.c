@@ -64,6 +64,11 @@ int store_random(void *buf, size_t n)
     return 0;
 }
 
+int store_unwritable(void)
+{
+    return 0;
+}
+
 int store_schema_version(void)
 {
     return 7;

@@ -1734,6 +1734,44 @@ def credentials_checked_before_the_body():
               headers={"Cookie": "lk_session=" + c.token})
     check(r.status in (401, 403), "cookie write without X-Requested-With: %d" % r.status)
 
+
+@test
+def full_disk_writes_503_reads_work():
+    d = Daemon("full").start()
+    anon = d.client()
+    email, _ = sign_up(anon, "full")
+    c = d.client(sign_in(anon, email))
+    team = expect(c.post("/api/v1/teams", {"name": "F"}), 201).json["team"]["id"]
+    proj = expect(c.post("/api/v1/teams/%s/projects" % team, {"name": "P"}),
+                  201).json["project"]["id"]
+    did = expect(c.post("/api/v1/projects/%s/designs" % proj,
+                        {"name": "kept", "assembly": satyr()}), 201).json["design"]["id"]
+    token = c.token
+    eq(d.stop(), 0, "clean stop")
+    con = sqlite3.connect(d.db)
+    con.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+    pages = con.execute("PRAGMA page_count").fetchone()[0]
+    con.close()
+    # The same database on a "disk" that cannot grow any more.
+    d.env = {"LINKAGED_TEST_MAX_PAGE_COUNT": str(pages)}
+    d.start()
+    c = d.client(token)
+    try:
+        r = c.post("/api/v1/projects/%s/designs" % proj, {"name": "new", "assembly": satyr()})
+        expect(r, 503, "storage_unavailable")
+        check("nothing was changed" in r.json["error"]["message"], "clear message")
+        check(r.headers.get("retry-after"), "Retry-After")
+        r = expect(c.get("/api/v1/designs/%s" % did), 200, what="reads keep working")
+        eq(r.json["design"]["name"], "kept", "saved design intact")
+        names = [x["name"] for x in expect(c.get("/api/v1/projects/%s/designs" % proj),
+                                           200).json["designs"]]
+        eq(names, ["kept"], "nothing half-written")
+    finally:
+        eq(d.stop(), 0, "stop after full-disk errors")
+    con = sqlite3.connect(d.db)
+    eq(con.execute("PRAGMA integrity_check").fetchone()[0], "ok", "integrity")
+    con.close()
+
 def main(argv):
     filters = argv[1:]
     make_web()
