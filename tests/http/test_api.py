@@ -1772,6 +1772,60 @@ def full_disk_writes_503_reads_work():
     eq(con.execute("PRAGMA integrity_check").fetchone()[0], "ok", "integrity")
     con.close()
 
+
+@test
+def idle_connections_capped_per_address():
+    d = Daemon("idle", args=["--per-ip-connections", "32", "--timeout", "2"]).start()
+    socks, accepted = [], 0
+    try:
+        for _ in range(1000):
+            s = socket.socket()
+            s.settimeout(2)
+            s.bind(("127.0.0.1", 0))
+            try:
+                s.connect(("127.0.0.1", d.port))
+            except OSError:
+                s.close()
+                continue
+            socks.append(s)
+        time.sleep(0.5)
+        # Connections over the cap are closed at once; the others stay until the timeout.
+        for s in socks:
+            s.setblocking(False)
+            try:
+                if s.recv(1) == b"":
+                    continue
+            except BlockingIOError:
+                accepted += 1
+            except OSError:
+                continue
+        check(accepted <= 32, "at most the per-address cap stays open: %d" % accepted)
+        check(accepted >= 16, "idle clients within the cap are served: %d" % accepted)
+        # Another address is not affected.
+        o = socket.socket()
+        o.settimeout(5)
+        o.bind(("127.0.0.2", 0))
+        o.connect(("127.0.0.1", d.port))
+        o.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n")
+        check(o.recv(64).startswith(b"HTTP/1.1 200"), "/healthz from another address")
+        o.close()
+        # After the idle timeout the server has closed them all.
+        time.sleep(3.5)
+        still = 0
+        for s in socks:
+            try:
+                if s.recv(1) != b"":
+                    still += 1
+            except BlockingIOError:
+                still += 1
+            except OSError:
+                pass
+        eq(still, 0, "idle connections left open after the timeout")
+    finally:
+        for s in socks:
+            s.close()
+        d.stop()
+
 def main(argv):
     filters = argv[1:]
     make_web()
