@@ -39,6 +39,7 @@ enum http_method {
 enum http_auth {
     HTTP_AUTH_NONE = 0, /* no credentials needed, none looked at */
     HTTP_AUTH_USER,     /* a valid session or API token; 401 otherwise */
+    HTTP_AUTH_JOB,      /* the token of that job's current batch run (lkj_...); 401 */
 };
 
 struct http_request;
@@ -345,6 +346,9 @@ void http_designs_release(void);
 /* Password hashing limits and sign-in rate limiting (http_auth.c). */
 int http_auth_init(int max_hashes);
 void http_auth_release(void);
+
+/* Check a job-run route's token (http_jobs.c): 0, or the status after answering. */
+int http_job_token_check(struct http_request *rq);
 
 /* Authenticate `rq` from its cookie or Authorization header. 0, or the status (401,
  * 500) after answering. */

@@ -384,6 +384,14 @@ static int runner_auth(struct http_request *rq, int with_checkpoint, struct stor
     return 0;
 }
 
+int http_job_token_check(struct http_request *rq)
+{
+    struct store_job j;
+    int rc = runner_auth(rq, 0, &j);
+    store_job_release(&j);
+    return rc;
+}
+
 int http_h_job_spec(struct http_request *rq)
 {
     struct store_job j;

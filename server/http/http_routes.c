@@ -211,17 +211,17 @@ const struct http_route http_routes[] = {
      "Resume a paused job from its checkpoint (editor)", "jobs", 200, "403,404,409"},
 
     /* Job-run: a Slurm batch run with its job's token (Authorization: Bearer lkj_...). */
-    {HTTP_GET, "/api/v1/jobs/{job}/spec", http_h_job_spec, 0, HTTP_AUTH_NONE, NULL,
+    {HTTP_GET, "/api/v1/jobs/{job}/spec", http_h_job_spec, 0, HTTP_AUTH_JOB, NULL,
      "A running job's spec for its batch run: assembly, evals, seed, lease, checkpoint "
      "(job-run token)",
      "job-run", 200, "401,409"},
     {HTTP_POST, "/api/v1/jobs/{job}/progress", http_h_job_progress, ASSEMBLY_LIMIT,
-     HTTP_AUTH_NONE, &http_s_job_progress,
+     HTTP_AUTH_JOB, &http_s_job_progress,
      "A generation's progress and checkpoint, fenced by the lease; answers whether to "
      "stop (job-run token)",
      "job-run", 200, "401,409,422"},
     {HTTP_POST, "/api/v1/jobs/{job}/result", http_h_job_result, ASSEMBLY_LIMIT,
-     HTTP_AUTH_NONE, &http_s_job_result,
+     HTTP_AUTH_JOB, &http_s_job_result,
      "The batch run's result (a new optimize step) or its failure, fenced by the lease "
      "(job-run token)",
      "job-run", 200, "401,409,422"},
@@ -562,6 +562,8 @@ json_t *http_openapi(void)
         if (r->auth == HTTP_AUTH_USER)
             json_object_set_new(op, "security",
                                 json_pack("[{s:[]}, {s:[]}]", "bearer", "cookie"));
+        else if (r->auth == HTTP_AUTH_JOB)
+            json_object_set_new(op, "security", json_pack("[{s:[]}]", "bearer"));
         json_t *responses = json_object();
         add_response(responses, r->success, 0);
         if (r->body) {
@@ -569,7 +571,7 @@ json_t *http_openapi(void)
             add_response(responses, 413, 1);
             add_response(responses, 415, 1);
         }
-        if (r->auth == HTTP_AUTH_USER)
+        if (r->auth != HTTP_AUTH_NONE)
             add_response(responses, 401, 1);
         for (const char *p = r->errors; *p;) {
             int st = atoi(p);

@@ -252,6 +252,8 @@ static int dispatch(struct http_request *rq)
     if (!rq->authorised) {
         if (r->auth == HTTP_AUTH_USER && http_authenticate(rq) != 0)
             return rq->status;
+        if (r->auth == HTTP_AUTH_JOB && http_job_token_check(rq) != 0)
+            return rq->status;
         if (csrf_check(rq) != 0)
             return rq->status;
     }
@@ -370,6 +372,7 @@ static enum MHD_Result access_cb(void *cls, struct MHD_Connection *conn, const c
         if (rq->route >= 0) {
             const struct http_route *r = &http_routes[rq->route];
             if ((r->auth == HTTP_AUTH_USER && http_authenticate(rq) != 0) ||
+                (r->auth == HTTP_AUTH_JOB && http_job_token_check(rq) != 0) ||
                 csrf_check(rq) != 0) {
                 rq->too_large = 1; /* answered early: the connection closes unread */
                 return send_response(srv, rq);

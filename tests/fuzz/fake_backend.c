@@ -181,3 +181,10 @@ int store_token_list(int64_t user, int64_t now,
     fn(ctx, &t);
     return STORE_OK;
 }
+
+/* The job-run token check lives with the job routes (http_jobs.c), which are stubs here:
+ * no token is ever valid. */
+int http_job_token_check(struct http_request *rq)
+{
+    return http_error(rq, 401, "invalid_token", "no job-run tokens in the fuzz backend");
+}
