@@ -61,4 +61,10 @@ char *lk_io_slurp(const char *path, size_t max, size_t *len, struct lk_error *er
 /* Write `len` bytes to `path` atomically (temporary file, fsync, rename). 0 or -errno. */
 int lk_io_write_file(const char *path, const char *data, size_t len);
 
+/* Base64 with padding of `n` bytes (caller frees), NULL when out of memory. */
+char *lk_io_base64_encode(const void *data, size_t n);
+/* Decode padded base64 `s` (no whitespace) into *out (caller frees) of *n bytes. 0, or
+ * -1 when malformed or out of memory. */
+int lk_io_base64_decode(const char *s, unsigned char **out, size_t *n);
+
 #endif

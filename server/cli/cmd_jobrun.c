@@ -35,69 +35,7 @@
 
 static const char *const cmd = "job-run";
 
-/* ---------------------------------------------------------------- base64 */
 
-static const char b64[] =
-    "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-
-/* Base64 with padding of `n` bytes; caller frees; NULL when out of memory. */
-static char *base64_encode(const unsigned char *p, size_t n)
-{
-    char *out = malloc((n + 2) / 3 * 4 + 1), *o = out;
-    if (!out)
-        return NULL;
-    for (size_t i = 0; i < n; i += 3) {
-        uint32_t v = (uint32_t)p[i] << 16;
-        if (i + 1 < n)
-            v |= (uint32_t)p[i + 1] << 8;
-        if (i + 2 < n)
-            v |= p[i + 2];
-        *o++ = b64[v >> 18 & 63];
-        *o++ = b64[v >> 12 & 63];
-        *o++ = i + 1 < n ? b64[v >> 6 & 63] : '=';
-        *o++ = i + 2 < n ? b64[v & 63] : '=';
-    }
-    *o = '\0';
-    return out;
-}
-
-/* Decode padded base64 `s` into `*out` (caller frees). 0, or -1 when malformed. */
-static int base64_decode(const char *s, unsigned char **out, size_t *n)
-{
-    size_t len = strlen(s), k = 0;
-    *out = NULL;
-    *n = 0;
-    if (len % 4)
-        return -1;
-    unsigned char *o = malloc(len / 4 * 3 + 1);
-    if (!o)
-        return -1;
-    for (size_t i = 0; i < len; i += 4) {
-        uint32_t v = 0;
-        int pad = 0;
-        for (int j = 0; j < 4; j++) {
-            char c = s[i + j];
-            const char *q = c ? strchr(b64, c) : NULL;
-            if (c == '=' && i + 4 == len && j >= 2 && (j == 3 || s[i + 3] == '=')) {
-                pad++;
-                v <<= 6;
-            } else if (q && !pad) {
-                v = v << 6 | (uint32_t)(q - b64);
-            } else {
-                free(o);
-                return -1;
-            }
-        }
-        o[k++] = (unsigned char)(v >> 16);
-        if (pad < 2)
-            o[k++] = (unsigned char)(v >> 8);
-        if (pad < 1)
-            o[k++] = (unsigned char)v;
-    }
-    *out = o;
-    *n = k;
-    return 0;
-}
 
 /* ---------------------------------------------------------------- HTTP client */
 
@@ -456,7 +394,7 @@ static void on_checkpoint(void *ctx, const void *blob, size_t n)
 static int on_progress(void *ctx, const struct lk_optrun_progress *p)
 {
     struct run *r = ctx;
-    char *ck = base64_encode(r->blob ? r->blob : (void *)"", r->blob ? r->blob_len : 0);
+    char *ck = lk_io_base64_encode(r->blob ? r->blob : (void *)"", r->blob ? r->blob_len : 0);
     json_t *prog = json_pack(
         "{s:I,s:I,s:o,s:o,s:o,s:o,s:o,s:o}", "generation", (json_int_t)p->generation,
         "evaluations", (json_int_t)p->evaluations, "best", num(p->best), "mean",
@@ -603,7 +541,7 @@ static int run_job(int argc, char **argv)
     unsigned char *resume = NULL;
     size_t resume_len = 0;
     if (json_is_string(ckj) &&
-        base64_decode(json_string_value(ckj), &resume, &resume_len)) {
+        lk_io_base64_decode(json_string_value(ckj), &resume, &resume_len)) {
         json_decref(spec);
         fprintf(stderr, "linkage job-run: job %ld: the checkpoint is not base64\n", job);
         return CLI_INTERNAL;

@@ -286,68 +286,6 @@ int http_h_job_resume(struct http_request *rq)
 /* The job-run routes: a Slurm batch run and its job                                     */
 /* ------------------------------------------------------------------------------------ */
 
-static const char b64[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-
-/* Base64 (with padding) of `n` bytes; caller frees; NULL when out of memory. */
-static char *base64_encode(const unsigned char *p, size_t n)
-{
-    char *out = malloc((n + 2) / 3 * 4 + 1), *o = out;
-    if (!out)
-        return NULL;
-    for (size_t i = 0; i < n; i += 3) {
-        uint32_t v = (uint32_t)p[i] << 16;
-        if (i + 1 < n)
-            v |= (uint32_t)p[i + 1] << 8;
-        if (i + 2 < n)
-            v |= p[i + 2];
-        *o++ = b64[v >> 18 & 63];
-        *o++ = b64[v >> 12 & 63];
-        *o++ = i + 1 < n ? b64[v >> 6 & 63] : '=';
-        *o++ = i + 2 < n ? b64[v & 63] : '=';
-    }
-    *o = '\0';
-    return out;
-}
-
-/* Decode base64 `s` (padding required, no whitespace) into `*out` (caller frees).
- * 0, or -1 when malformed or out of memory. */
-static int base64_decode(const char *s, unsigned char **out, size_t *n)
-{
-    size_t len = strlen(s);
-    *out = NULL;
-    *n = 0;
-    if (len % 4)
-        return -1;
-    unsigned char *o = malloc(len / 4 * 3 + 1);
-    if (!o)
-        return -1;
-    size_t k = 0;
-    for (size_t i = 0; i < len; i += 4) {
-        uint32_t v = 0;
-        int pad = 0;
-        for (int j = 0; j < 4; j++) {
-            char c = s[i + j];
-            const char *q = c ? strchr(b64, c) : NULL;
-            if (c == '=' && i + 4 == len && j >= 2 && (j == 3 || s[i + 3] == '=')) {
-                pad++;
-                v <<= 6;
-            } else if (q && !pad) {
-                v = v << 6 | (uint32_t)(q - b64);
-            } else {
-                free(o);
-                return -1;
-            }
-        }
-        o[k++] = (unsigned char)(v >> 16);
-        if (pad < 2)
-            o[k++] = (unsigned char)(v >> 8);
-        if (pad < 1)
-            o[k++] = (unsigned char)v;
-    }
-    *out = o;
-    *n = k;
-    return 0;
-}
 
 /*
  * Authenticate a batch run: the job-run token of job {job}'s current lease. Loads the job
@@ -400,7 +338,7 @@ int http_h_job_spec(struct http_request *rq)
     struct store_step st;
     int rc = store_step_get(j.design_id, j.step_id, 1, &st);
     json_t *a = rc == STORE_OK && st.assembly ? json_loads(st.assembly, 0, NULL) : NULL;
-    char *ck = j.checkpoint ? base64_encode(j.checkpoint, j.checkpoint_len) : NULL;
+    char *ck = j.checkpoint ? lk_io_base64_encode(j.checkpoint, j.checkpoint_len) : NULL;
     json_t *prog = json_loads(j.progress ? j.progress : "{}", 0, NULL);
     if (rc == STORE_OK)
         store_step_release(&st);
@@ -440,7 +378,7 @@ int http_h_job_progress(struct http_request *rq)
     const char *ck = json_string_value(http_body(rq, "checkpoint"));
     unsigned char *blob = NULL;
     size_t n = 0;
-    if (strlen(ck) > MAX_CHECKPOINT / 3 * 4 || base64_decode(ck, &blob, &n) != 0) {
+    if (strlen(ck) > MAX_CHECKPOINT / 3 * 4 || lk_io_base64_decode(ck, &blob, &n) != 0) {
         free(previous);
         return http_error_field(rq, 422, "invalid_field", "checkpoint",
                                 "checkpoint must be base64 with padding");
