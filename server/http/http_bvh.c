@@ -149,33 +149,10 @@ int http_h_design_bvh(struct http_request *rq)
                                 "%s", msg);
     }
 
-    json_t *doc = lk_io_assembly_to_json(&a);
-    char *text = doc ? json_dumps(doc, JSON_COMPACT) : NULL;
-    char *motors = http_design_joint_motors(&a);
-    json_t *summary = json_pack(
-        "{s:i, s:i, s:i, s:i, s:{s:i, s:[i,i], s:i, s:b, s:s, s:f, s:f, s:i}}",
-        "components", a.n_comps, "pins", a.n_pins, "motors", a.n_motors, "joint_motors",
-        lk_assembly_joint_motors(&a), "bvh", "frames", frames, "cycle", rep.first,
-        rep.last, "period", rep.period, "auto_cycle", rep.auto_cycle, "plane",
-        PLANES[opt.plane], "out_of_plane", rep.out_of_plane, "loop_mismatch",
-        rep.loop_mismatch, "samples", a.samples);
-    char *stext = summary ? json_dumps(summary, JSON_COMPACT) : NULL;
-    json_decref(summary);
-    json_decref(doc);
-    lk_assembly_release(&a);
-    if (!text || !motors || !stext) {
-        free(text);
-        free(motors);
-        free(stext);
-        return http_internal(rq, "assembly write");
-    }
-    struct store_design d;
-    rc = store_design_create(p.id, rq->user_id, name, text, motors, stext, &d);
-    free(text);
-    free(motors);
-    free(stext);
-    if (rc != STORE_OK)
-        return http_internal(rq, "design create");
-    d.role = p.role;
-    return http_design_answer(rq, 201, &d);
+    json_t *extra = json_pack("{s:{s:i, s:[i,i], s:i, s:b, s:s, s:f, s:f, s:i}}", "bvh",
+                              "frames", frames, "cycle", rep.first, rep.last, "period",
+                              rep.period, "auto_cycle", rep.auto_cycle, "plane",
+                              PLANES[opt.plane], "out_of_plane", rep.out_of_plane,
+                              "loop_mismatch", rep.loop_mismatch, "samples", a.samples);
+    return http_design_create_from(rq, &p, name, &a, extra);
 }

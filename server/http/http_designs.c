@@ -292,16 +292,25 @@ int http_h_design_create(struct http_request *rq)
                                 err.path[0] ? err.path : "", err.path[0] ? ": " : "",
                                 err.text[0] ? err.text : lk_strerror(rc));
     }
-    json_t *doc = lk_io_assembly_to_json(&a);
+    return http_design_create_from(rq, &p, name, &a, NULL);
+}
+
+int http_design_create_from(struct http_request *rq, const struct store_project *p,
+                            const char *name, struct lk_assembly *a, json_t *summary_extra)
+{
+    json_t *doc = lk_io_assembly_to_json(a);
     char *text = doc ? json_dumps(doc, JSON_COMPACT) : NULL;
-    char *motors = joint_motors(&a);
+    char *motors = joint_motors(a);
     json_t *summary =
-        json_pack("{s:i, s:i, s:i, s:i}", "components", a.n_comps, "pins", a.n_pins,
-                  "motors", a.n_motors, "joint_motors", lk_assembly_joint_motors(&a));
+        json_pack("{s:i, s:i, s:i, s:i}", "components", a->n_comps, "pins", a->n_pins,
+                  "motors", a->n_motors, "joint_motors", lk_assembly_joint_motors(a));
+    if (summary && summary_extra)
+        json_object_update(summary, summary_extra);
+    json_decref(summary_extra);
     char *stext = summary ? json_dumps(summary, JSON_COMPACT) : NULL;
     json_decref(summary);
     json_decref(doc);
-    lk_assembly_release(&a);
+    lk_assembly_release(a);
     if (!text || !motors || !stext) {
         free(text);
         free(motors);
@@ -309,13 +318,13 @@ int http_h_design_create(struct http_request *rq)
         return http_internal(rq, "assembly write");
     }
     struct store_design d;
-    rc = store_design_create(p.id, rq->user_id, name, text, motors, stext, &d);
+    int rc = store_design_create(p->id, rq->user_id, name, text, motors, stext, &d);
     free(text);
     free(motors);
     free(stext);
     if (rc != STORE_OK)
         return http_internal(rq, "design create");
-    d.role = p.role;
+    d.role = p->role;
     return answer_design(rq, 201, &d);
 }
 

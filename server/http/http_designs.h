@@ -27,6 +27,13 @@ int http_design_answer(struct http_request *rq, int status, const struct store_d
 int http_design_stale(struct http_request *rq, const struct store_design *d,
                       int64_t version);
 
+/*
+ * Create design `name` in project `p` from assembly `a` (released here) with its summary
+ * (counts, plus the members of `summary_extra`, stolen, may be NULL) and answer 201.
+ */
+int http_design_create_from(struct http_request *rq, const struct store_project *p,
+                            const char *name, struct lk_assembly *a, json_t *summary_extra);
+
 /* The ids of the joint motors of `a` as JSON array text (caller frees), or NULL. */
 char *http_design_joint_motors(const struct lk_assembly *a);
 
