@@ -214,6 +214,10 @@ def job_token_is_scoped_and_revoked_pause_resume_cancel():
                                       x["progress"].get("generation", 0) >= 2 else None)
                  (s.job(job)), timeout=60)
     slurm_id = j["slurm"]["job"]
+    # The daemon learns the state from its next squeue poll, which may come after the
+    # first progress posts.
+    j = wait_for("squeue RUNNING", lambda: (lambda x: x if x.get("slurm", {}).get("state") ==
+                                            "RUNNING" else None)(s.job(job)), timeout=60)
     eq(j["slurm"]["state"], "RUNNING", "squeue state in the job")
     token, script = job_token(slurm_id)
     check("#SBATCH --partition=%s" % PARTITION in script, "partition in the script")
