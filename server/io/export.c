@@ -181,6 +181,7 @@ struct job {
     int *layer;
     int sheets, n_layers;
     double W, H, gap, T, hole;
+    double pin_d; /* the pins' shaft diameter: the hole without its clearance */
 };
 
 static void job_release(struct job *j)
@@ -230,7 +231,8 @@ static int job_init(struct job *j, const struct lk_assembly *a, const struct lk_
     j->H = o && o->sheet_h > 0 ? o->sheet_h : 400;
     j->gap = o && o->gap > 0 ? o->gap : 0.5 * f->boss_radius;
     j->T = o && o->thickness > 0 ? o->thickness : 3;
-    j->hole = (o && o->hole > 0 ? o->hole : 0.6 * f->boss_radius) + (o ? o->clearance : 0);
+    j->pin_d = o && o->hole > 0 ? o->hole : 0.6 * f->boss_radius;
+    j->hole = j->pin_d + (o ? o->clearance : 0);
     if (!(j->hole > 0) || !isfinite(j->hole))
         return lk_error_set(err, LK_EINVAL, -1, NULL,
                             "hole diameter plus clearance must be > 0");
@@ -500,6 +502,65 @@ static void stl_tri(struct obuf *b, const double *p, const double *q, const doub
     ob_bytes(b, attr, 2);
 }
 
+/*
+ * Pins and spacers sized to the layer stack: pin k joining parts on layers la and lb is a
+ * shaft of the nominal hole diameter and length (|la - lb| + 1) T, through both parts;
+ * every layer between them gets a spacer, a tube from the hole to the boss radius, T
+ * high. Prisms of HW_SEGMENTS sides.
+ */
+#define HW_SEGMENTS 24
+
+static void hw_pin_span(const struct job *j, int pin, int *gap)
+{
+    const struct lk_pin *p = &j->a->pins[pin];
+    int la = j->layer[p->a], lb = j->layer[p->b];
+    *gap = la > lb ? la - lb : lb - la;
+}
+
+static void ring_point(double cx, double cy, double r, int k, double z, double out[3])
+{
+    double t = 2 * M_PI * (k % HW_SEGMENTS) / HW_SEGMENTS;
+    out[0] = cx + r * cos(t);
+    out[1] = cy + r * sin(t);
+    out[2] = z;
+}
+
+/* A closed tube (ri > 0) or cylinder (ri == 0) standing on z = 0, h high. */
+static uint32_t stl_tube(struct obuf *b, double cx, double cy, double ri, double ro, double h)
+{
+    uint32_t count = 0;
+    double c0[3] = {cx, cy, 0}, c1[3] = {cx, cy, h};
+    for (int k = 0; k < HW_SEGMENTS; k++) {
+        double o0[3], o1[3], O0[3], O1[3]; /* outer: bottom k, k+1; top k, k+1 */
+        ring_point(cx, cy, ro, k, 0, o0);
+        ring_point(cx, cy, ro, k + 1, 0, o1);
+        ring_point(cx, cy, ro, k, h, O0);
+        ring_point(cx, cy, ro, k + 1, h, O1);
+        stl_tri(b, o0, o1, O1);
+        stl_tri(b, o0, O1, O0);
+        count += 2;
+        if (ri > 0) {
+            double i0[3], i1[3], I0[3], I1[3];
+            ring_point(cx, cy, ri, k, 0, i0);
+            ring_point(cx, cy, ri, k + 1, 0, i1);
+            ring_point(cx, cy, ri, k, h, I0);
+            ring_point(cx, cy, ri, k + 1, h, I1);
+            stl_tri(b, i0, I1, i1); /* inner wall faces the axis */
+            stl_tri(b, i0, I0, I1);
+            stl_tri(b, O0, O1, I1); /* top annulus */
+            stl_tri(b, O0, I1, I0);
+            stl_tri(b, o0, i1, o1); /* bottom annulus */
+            stl_tri(b, o0, i0, i1);
+            count += 6;
+        } else {
+            stl_tri(b, c1, O0, O1);
+            stl_tri(b, c0, o1, o0);
+            count += 2;
+        }
+    }
+    return count;
+}
+
 static int write_stl(struct job *j, struct obuf *b, struct lk_error *err)
 {
     char header[80];
@@ -558,6 +619,18 @@ static int write_stl(struct job *j, struct obuf *b, struct lk_error *err)
         free(v);
         free(tris);
     }
+    /* The hardware in a row below the sheets. */
+    double ro = j->f->boss_radius, ri = 0.5 * j->hole, x = ro;
+    for (int k = 0; k < j->a->n_pins; k++) {
+        int gap;
+        hw_pin_span(j, k, &gap);
+        count += stl_tube(b, x, -(ro + j->gap), 0, 0.5 * j->pin_d, (gap + 1) * j->T);
+        x += 2 * ro + j->gap;
+        for (int s = 0; s + 1 < gap; s++) {
+            count += stl_tube(b, x, -(ro + j->gap), ri, ro, j->T);
+            x += 2 * ro + j->gap;
+        }
+    }
     if (!b->failed)
         for (int k = 0; k < 4; k++)
             b->s[80 + k] = (char)(count >> (8 * k));
@@ -595,6 +668,18 @@ static char *write_json(struct job *j)
     json_array_append_new(sz, json_real(j->W));
     json_array_append_new(sz, json_real(j->H));
     json_object_set_new(doc, "sheet", sz);
+    json_t *hw = json_array();
+    for (int k = 0; k < j->a->n_pins; k++) {
+        int gap;
+        hw_pin_span(j, k, &gap);
+        json_array_append_new(
+            hw, json_pack("{s:s,s:f,s:f,s:i,s:f,s:f,s:f,s:i}", "pin", j->a->pins[k].id,
+                          "diameter", j->pin_d, "length", (gap + 1) * j->T, "spacers",
+                          gap > 1 ? gap - 1 : 0, "spacer_inner", 0.5 * j->hole,
+                          "spacer_outer", j->f->boss_radius, "spacer_height", j->T,
+                          "segments", HW_SEGMENTS));
+    }
+    json_object_set_new(doc, "hardware", hw);
     json_t *parts = json_array();
     for (int i = 0; i < j->n; i++) {
         const struct lk_fab_part *p = &j->f->parts[i];

@@ -266,6 +266,26 @@ report(directed_once and paired, 'stl-watertight',
 p = run('export', lay, '--format', 'json', *opts, '-o', f"{tmp}/{tag}-parts2.json")
 pj = json.load(open(f"{tmp}/{tag}-parts2.json"))
 want = sum(sampled_area(part, outline[part['id']]) for part in pj['parts']) * 4
-report(abs(vol - want) / want < 0.02, 'stl-volume', f"volume {vol:.1f} vs area x thickness {want:.1f}")
+
+
+def ngon(r, n):
+    """Area of the regular n-gon of circumradius r (the prisms' cross-section)."""
+    return 0.5 * n * r * r * math.sin(2 * math.pi / n)
+
+
+hw = pj['hardware']
+report(len(hw) == len(doc['pins']), 'stl-hardware-count',
+       f"{len(hw)} pins with spacers for {len(doc['pins'])} pins")
+layer_of = {c['id']: c.get('layer', 0) for c in doc['components']}
+spans_ok = all(h['length'] == (abs(layer_of[p['a']] - layer_of[p['b']]) + 1) * 4 and
+               h['spacers'] == max(0, abs(layer_of[p['a']] - layer_of[p['b']]) - 1)
+               for h, p in zip(hw, doc['pins']))
+report(spans_ok, 'stl-hardware-sized', "pin lengths and spacers follow the layer stack")
+want_hw = sum(ngon(h['diameter'] / 2, h['segments']) * h['length'] + h['spacers'] *
+              (ngon(h['spacer_outer'], h['segments']) - ngon(h['spacer_inner'], h['segments'])) *
+              h['spacer_height'] for h in hw)
+want += want_hw
+report(abs(vol - want) / want < 0.02, 'stl-volume',
+       f"volume {vol:.1f} vs parts area x thickness + pins and spacers {want:.1f}")
 print(f"info export-{tag}: {len(pj['parts'])} parts on {pj['sheets']} sheet(s), {nt} STL triangles, "
       f"volume {vol:.1f}")
