@@ -186,5 +186,6 @@ int store_token_list(int64_t user, int64_t now,
  * no token is ever valid. */
 int http_job_token_check(struct http_request *rq)
 {
+    http_add_header(rq, "WWW-Authenticate", "Bearer realm=\"linkaged job-run\"");
     return http_error(rq, 401, "invalid_token", "no job-run tokens in the fuzz backend");
 }
