@@ -58,6 +58,9 @@ static char dummy_phc[STORE_PHC_MAX];
 /* Sign-in failures allowed per email and per client address before 429. */
 static const struct http_limit limit_email = {5, 60};
 static const struct http_limit limit_ip = {20, 15};
+/* Sign-ups per client address: each costs an argon2 hash, and a flood would queue every
+ * sign-in behind it. 100 at once, then one more every 6 s. */
+static const struct http_limit limit_signup = {100, 6};
 
 /* ------------------------------------------------------------------------------------ */
 /* Passwords                                                                            */
@@ -260,6 +263,10 @@ int http_h_user_create(struct http_request *rq)
         http_check_string(rq, "name", name, 1, STORE_NAME_MAX) != 0)
         return rq->status;
 
+    int wait = http_rate_wait("signup", rq->ip, &limit_signup);
+    if (wait > 0)
+        return http_rate_limited(rq, wait);
+    http_rate_spend("signup", rq->ip, &limit_signup);
     char phc[STORE_PHC_MAX];
     if (hash_password(pw, phc, sizeof phc) != 0)
         return http_internal(rq, "password hash");

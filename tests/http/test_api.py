@@ -1826,6 +1826,29 @@ def idle_connections_capped_per_address():
             s.close()
         d.stop()
 
+
+@test
+def sign_up_rate_limit_per_address():
+    d = Daemon("signups").start()
+    try:
+        anon = d.client()
+        codes = []
+        t0 = time.time()
+        for k in range(130):
+            r = anon.post("/api/v1/users", {"email": "flood%d@example.com" % k,
+                                            "password": PASSWORD, "name": "f"})
+            codes.append(r.status)
+            if r.status != 201:
+                break
+        eq(codes[:100].count(201), 100, "the first hundred sign-ups")
+        expect(r, 429, "rate_limited")
+        # One more is allowed every 6 s after the first hundred.
+        check(len(codes) - 1 <= 100 + (time.time() - t0) / 6 + 1,
+              "limited soon after the hundredth: %d" % len(codes))
+        check(int(r.headers.get("retry-after", "0")) > 0, "Retry-After")
+    finally:
+        d.stop()
+
 def main(argv):
     filters = argv[1:]
     make_web()
