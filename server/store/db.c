@@ -75,6 +75,14 @@ int store__fail(sqlite3 *db, int rc, const char *what)
     return STORE_ERROR;
 }
 
+int store__step_one(sqlite3 *db, sqlite3_stmt *st, const char *what)
+{
+    int s = sqlite3_step(st);
+    if (s == SQLITE_ROW)
+        return STORE_OK;
+    return s == SQLITE_DONE ? STORE_NOTFOUND : store__fail(db, s, what);
+}
+
 int store_unwritable(void)
 {
     int v = last_unwritable;

@@ -16,6 +16,10 @@ void store__log(enum store_log_level level, const char *fmt, ...)
 /* Log SQLite's message for `rc` on `db` with `what`; returns STORE_ERROR. */
 int store__fail(sqlite3 *db, int rc, const char *what);
 
+/* Step `st` for one row: STORE_OK with the row ready to read, STORE_NOTFOUND when there
+ * is none, or STORE_ERROR logged as `what`. The caller finalizes `st`. */
+int store__step_one(sqlite3 *db, sqlite3_stmt *st, const char *what);
+
 /* sqlite3_prepare_v2, logging failures. STORE_OK or STORE_ERROR. */
 int store__prepare(sqlite3 *db, const char *sql, sqlite3_stmt **st);
 

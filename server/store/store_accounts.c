@@ -83,13 +83,9 @@ int store_user_get(int64_t id, struct store_user *out)
     if (rc != STORE_OK)
         return rc;
     sqlite3_bind_int64(st, 1, id);
-    int s = sqlite3_step(st);
-    if (s == SQLITE_ROW) {
+    rc = store__step_one(db, st, "user get");
+    if (rc == STORE_OK)
         read_user(st, out);
-        rc = STORE_OK;
-    } else {
-        rc = s == SQLITE_DONE ? STORE_NOTFOUND : store__fail(db, s, "user get");
-    }
     sqlite3_finalize(st);
     return rc;
 }
@@ -165,13 +161,9 @@ int store_token_lookup(const uint8_t hash[32], int64_t now, int64_t touch_s,
         return rc;
     sqlite3_bind_blob(st, 1, hash, 32, SQLITE_STATIC);
     sqlite3_bind_int64(st, 2, now);
-    int s = sqlite3_step(st);
-    if (s == SQLITE_ROW) {
+    rc = store__step_one(db, st, "token lookup");
+    if (rc == STORE_OK)
         read_token(st, out);
-        rc = STORE_OK;
-    } else {
-        rc = s == SQLITE_DONE ? STORE_NOTFOUND : store__fail(db, s, "token lookup");
-    }
     sqlite3_finalize(st);
     if (rc != STORE_OK || now - out->last_used_at < touch_s)
         return rc;
@@ -182,7 +174,7 @@ int store_token_lookup(const uint8_t hash[32], int64_t now, int64_t touch_s,
         STORE_OK) {
         sqlite3_bind_int64(st, 1, now);
         sqlite3_bind_int64(st, 2, out->id);
-        s = sqlite3_step(st);
+        int s = sqlite3_step(st);
         if (s != SQLITE_DONE)
             store__fail(db, s, "token touch");
         sqlite3_finalize(st);

@@ -165,13 +165,9 @@ int store_design_get(int64_t design, int64_t user, struct store_design *out)
         return rc;
     sqlite3_bind_int64(st, 1, user);
     sqlite3_bind_int64(st, 2, design);
-    int s = sqlite3_step(st);
-    if (s == SQLITE_ROW) {
+    rc = store__step_one(db, st, "design get");
+    if (rc == STORE_OK)
         read_design(st, out, 1);
-        rc = STORE_OK;
-    } else {
-        rc = s == SQLITE_DONE ? STORE_NOTFOUND : store__fail(db, s, "design get");
-    }
     sqlite3_finalize(st);
     return rc;
 }

@@ -116,13 +116,9 @@ int store_team_get(int64_t team, int64_t user, struct store_team *out)
         return rc;
     sqlite3_bind_int64(st, 1, user);
     sqlite3_bind_int64(st, 2, team);
-    int s = sqlite3_step(st);
-    if (s == SQLITE_ROW) {
+    rc = store__step_one(db, st, "team get");
+    if (rc == STORE_OK)
         read_team(st, out);
-        rc = STORE_OK;
-    } else {
-        rc = s == SQLITE_DONE ? STORE_NOTFOUND : store__fail(db, s, "team get");
-    }
     sqlite3_finalize(st);
     return rc;
 }
@@ -205,13 +201,9 @@ static int member_get(sqlite3 *db, int64_t team, int64_t user, struct store_memb
         return rc;
     sqlite3_bind_int64(st, 1, team);
     sqlite3_bind_int64(st, 2, user);
-    int s = sqlite3_step(st);
-    if (s == SQLITE_ROW) {
+    rc = store__step_one(db, st, "member get");
+    if (rc == STORE_OK)
         read_member(st, out);
-        rc = STORE_OK;
-    } else {
-        rc = s == SQLITE_DONE ? STORE_NOTFOUND : store__fail(db, s, "member get");
-    }
     sqlite3_finalize(st);
     return rc;
 }
@@ -382,13 +374,9 @@ int store_project_get(int64_t project, int64_t user, struct store_project *out)
         return rc;
     sqlite3_bind_int64(st, 1, user);
     sqlite3_bind_int64(st, 2, project);
-    int s = sqlite3_step(st);
-    if (s == SQLITE_ROW) {
+    rc = store__step_one(db, st, "project get");
+    if (rc == STORE_OK)
         read_project(st, out, 1);
-        rc = STORE_OK;
-    } else {
-        rc = s == SQLITE_DONE ? STORE_NOTFOUND : store__fail(db, s, "project get");
-    }
     sqlite3_finalize(st);
     return rc;
 }
