@@ -75,6 +75,27 @@ static int read_row(sqlite3_stmt *st, struct store_job *j, int blob_col)
     return STORE_OK;
 }
 
+/* Call `fn` for every job row of `st` (the JOB_COLS), then finalize it. */
+static int each_job(sqlite3 *db, sqlite3_stmt *st,
+                    int (*fn)(void *ctx, const struct store_job *j), void *ctx,
+                    const char *what)
+{
+    int rc = STORE_OK, s;
+    while ((s = sqlite3_step(st)) == SQLITE_ROW) {
+        struct store_job j;
+        rc = read_row(st, &j, -1);
+        if (rc == STORE_OK && fn(ctx, &j) != 0)
+            rc = STORE_ERROR;
+        store_job_release(&j);
+        if (rc != STORE_OK)
+            break;
+    }
+    if (rc == STORE_OK && s != SQLITE_DONE)
+        rc = store__fail(db, s, what);
+    sqlite3_finalize(st);
+    return rc;
+}
+
 int store_job_create(int64_t team, int64_t user, int64_t design, int64_t step,
                      int64_t priority, int64_t not_before, int64_t evals, int64_t seed,
                      const char *params, struct store_job *out)
@@ -153,20 +174,7 @@ int store_job_list(int64_t user, int64_t design,
     sqlite3_bind_int64(st, 1, user);
     sqlite3_bind_int64(st, 2, design);
     sqlite3_bind_int64(st, 3, design);
-    int s;
-    while ((s = sqlite3_step(st)) == SQLITE_ROW) {
-        struct store_job j;
-        rc = read_row(st, &j, -1);
-        if (rc == STORE_OK && fn(ctx, &j) != 0)
-            rc = STORE_ERROR;
-        store_job_release(&j);
-        if (rc != STORE_OK)
-            break;
-    }
-    if (rc == STORE_OK && s != SQLITE_DONE)
-        rc = store__fail(db, s, "job list");
-    sqlite3_finalize(st);
-    return rc;
+    return each_job(db, st, fn, ctx, "job list");
 }
 
 /* Run one statement with int64 parameters; *changes gets sqlite3_changes(). */
@@ -593,20 +601,7 @@ int store_job_slurm_list(const char *owner, int64_t now,
         return rc;
     bind_named_text(st, ":owner", owner);
     bind_named_int(st, ":now", now);
-    int s;
-    while ((s = sqlite3_step(st)) == SQLITE_ROW) {
-        struct store_job j;
-        rc = read_row(st, &j, -1);
-        if (rc == STORE_OK && fn(ctx, &j) != 0)
-            rc = STORE_ERROR;
-        store_job_release(&j);
-        if (rc != STORE_OK)
-            break;
-    }
-    if (rc == STORE_OK && s != SQLITE_DONE)
-        rc = store__fail(db, s, "job slurm list");
-    sqlite3_finalize(st);
-    return rc;
+    return each_job(db, st, fn, ctx, "job slurm list");
 }
 
 int store_job_adopt(int64_t job, int64_t token, const char *owner, int64_t now,
