@@ -38,6 +38,7 @@ struct config {
     long per_ip;
     long timeout;
     long grace;
+    long secure_cookie;
     int log_level;
     const char *executor;
     const char *slurm_partition, *slurm_api_url, *slurm_sbatch, *slurm_linkage;
@@ -68,6 +69,8 @@ static const char usage[] =
     "  --timeout S            idle connection timeout, seconds (LINKAGED_TIMEOUT, 30)\n"
     "  --shutdown-grace S     time requests in flight get at shutdown, seconds\n"
     "                         (LINKAGED_SHUTDOWN_GRACE, 10)\n"
+    "  --secure-cookie 0|1    mark the session cookie Secure; set 1 behind a TLS proxy\n"
+    "                         (LINKAGED_SECURE_COOKIE, default 0)\n"
     "  --log-level L          error, warn, info or debug (LINKAGED_LOG_LEVEL, info)\n"
     "  --executor E           where optimization jobs run: local (worker threads) or\n"
     "                         slurm (one sbatch batch run per job; docs/DEPLOY.md)\n"
@@ -307,6 +310,7 @@ int main(int argc, char **argv)
          &cfg.per_ip},
         {"--timeout", "LINKAGED_TIMEOUT", 1, 1, 3600, NULL, &cfg.timeout},
         {"--shutdown-grace", "LINKAGED_SHUTDOWN_GRACE", 1, 0, 3600, NULL, &cfg.grace},
+        {"--secure-cookie", "LINKAGED_SECURE_COOKIE", 1, 0, 1, NULL, &cfg.secure_cookie},
         {"--log-level", "LINKAGED_LOG_LEVEL", 0, 0, 0, &log_level, NULL},
         {"--executor", "LINKAGED_EXECUTOR", 0, 0, 0, &cfg.executor, NULL},
         {"--slurm-partition", "LINKAGED_SLURM_PARTITION", 0, 0, 0, &cfg.slurm_partition,
@@ -408,7 +412,7 @@ int main(int argc, char **argv)
         return fail("%s", err);
     http_log(HTTP_LOG_INFO, "database %s at schema version %d", cfg.db,
              store_schema_version());
-    if (http_auth_init(2) != 0) {
+    if (http_auth_init(2, (int)cfg.secure_cookie) != 0) {
         store_close();
         return fail("%s", "cannot initialise password hashing");
     }

@@ -343,8 +343,9 @@ int http_rate_limited(struct http_request *rq, int wait);
 /* Free the motion cache (http_designs.c). */
 void http_designs_release(void);
 
-/* Password hashing limits and sign-in rate limiting (http_auth.c). */
-int http_auth_init(int max_hashes);
+/* Password hashing limits and sign-in rate limiting; a non-zero `secure_cookie` marks the
+ * session cookie Secure, for a daemon behind a TLS proxy (http_auth.c). */
+int http_auth_init(int max_hashes, int secure_cookie);
 void http_auth_release(void);
 
 /* Check a job-run route's token (http_jobs.c): 0, or the status after answering. */

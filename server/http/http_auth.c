@@ -45,6 +45,17 @@
 #define PASSWORD_MAX 1024
 
 #define COOKIE "lk_session"
+#define COOKIE_ATTRS "; HttpOnly; SameSite=Strict; Path=/"
+
+/* "; Secure" when the daemon runs behind TLS (--secure-cookie 1), else "". */
+static const char *cookie_secure = "";
+
+static void clear_cookie(struct http_request *rq)
+{
+    char cookie[96];
+    snprintf(cookie, sizeof cookie, COOKIE "=" COOKIE_ATTRS "%s; Max-Age=0", cookie_secure);
+    http_add_header(rq, MHD_HTTP_HEADER_SET_COOKIE, cookie);
+}
 
 static int64_t now_s(void)
 {
@@ -98,8 +109,9 @@ static int verify_password(const char *phc, const char *pw)
     return rc == ARGON2_OK;
 }
 
-int http_auth_init(int max_hashes)
+int http_auth_init(int max_hashes, int secure_cookie)
 {
+    cookie_secure = secure_cookie ? "; Secure" : "";
     if (http_rate_init() != 0)
         return -1;
     if (sem_init(&hash_sem, 0, (unsigned)(max_hashes > 0 ? max_hashes : 1)) != 0)
@@ -194,8 +206,7 @@ int http_authenticate(struct http_request *rq)
                                : store_token_lookup(h, now_s(), TOUCH_EVERY, &t);
     if (rc == STORE_NOTFOUND) {
         if (rq->cred == HTTP_CRED_COOKIE)
-            http_add_header(rq, MHD_HTTP_HEADER_SET_COOKIE,
-                            COOKIE "=; HttpOnly; SameSite=Strict; Path=/; Max-Age=0");
+            clear_cookie(rq);
         return unauthenticated(rq, "invalid_token",
                                "the token is invalid, revoked or expired");
     }
@@ -322,10 +333,9 @@ int http_h_session_create(struct http_request *rq)
                            now + SESSION_MAX, SESSION_IDLE, &t) != STORE_OK)
         return http_internal(rq, "session create");
     rq->user_id = u.id;
-    char cookie[160];
-    snprintf(cookie, sizeof cookie,
-             COOKIE "=%s; HttpOnly; SameSite=Strict; Path=/; Max-Age=%d", secret,
-             SESSION_MAX);
+    char cookie[192];
+    snprintf(cookie, sizeof cookie, COOKIE "=%s" COOKIE_ATTRS "%s; Max-Age=%d", secret,
+             cookie_secure, SESSION_MAX);
     http_add_header(rq, MHD_HTTP_HEADER_SET_COOKIE, cookie);
     return http_json(rq, 200,
                      json_pack("{s:o, s:s, s:o}", "user", user_json(&u), "token", secret,
@@ -341,8 +351,7 @@ int http_h_session_delete(struct http_request *rq)
     int rc = store_token_revoke(rq->user_id, rq->token_id, STORE_TOKEN_SESSION, now_s());
     if (rc != STORE_OK && rc != STORE_NOTFOUND)
         return http_internal(rq, "session revoke");
-    http_add_header(rq, MHD_HTTP_HEADER_SET_COOKIE,
-                    COOKIE "=; HttpOnly; SameSite=Strict; Path=/; Max-Age=0");
+    clear_cookie(rq);
     return http_no_content(rq);
 }
 

@@ -110,7 +110,7 @@ int LLVMFuzzerInitialize(int *argc, char ***argv)
     FUZZ_CHECK(realpath(web_dir, real) != NULL, "realpath");
     snprintf(web_dir, sizeof web_dir, "%s", real);
     fake_mhd_file_root = web_dir;
-    FUZZ_CHECK(http_auth_init(2) == 0, "http_auth_init");
+    FUZZ_CHECK(http_auth_init(2, 0) == 0, "http_auth_init");
     FUZZ_CHECK(http_static_init(web_dir) == 0, "http_static_init");
     struct http_config cfg = {.bind = "127.0.0.1",
                               .port = 0,

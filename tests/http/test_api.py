@@ -573,6 +573,7 @@ def sign_in_cookie_and_bearer():
     for attr in ("HttpOnly", "SameSite=Strict", "Path=/"):
         check(attr in ck, "cookie lacks %s: %s" % (attr, ck))
     check(ck.startswith("lk_session=" + tok), "cookie value")
+    check("Secure" not in ck, "no Secure flag over plain HTTP by default: %s" % ck)
     r = expect(w.d.client(tok).get("/api/v1/me"), 200)
     eq(r.json["user"]["id"], uid, "me via bearer")
     eq(r.json["user"]["email"], email, "me email")
@@ -582,6 +583,31 @@ def sign_in_cookie_and_bearer():
     expect(w.anon.get("/api/v1/me", headers={"Authorization": "Basic eDp5"}), 401,
            "invalid_token")
     expect(w.anon.get("/api/v1/me"), 401, "unauthenticated")
+
+
+@test
+def secure_cookie_behind_tls():
+    """--secure-cookie 1 (or LINKAGED_SECURE_COOKIE=1) marks the session cookie, and the
+    cookie that clears it, Secure."""
+    d = Daemon("secure", env={"LINKAGED_SECURE_COOKIE": "1"}).start()
+    try:
+        email, _ = sign_up(d.client(), "secure")
+        r = expect(d.client().post("/api/v1/sessions", {"email": email, "password": PASSWORD}),
+                   200)
+        ck = r.headers["set-cookie-all"]
+        eq(len(ck), 1, "one Set-Cookie")
+        for attr in ("; HttpOnly", "; SameSite=Strict", "; Path=/", "; Secure", "; Max-Age="):
+            check(attr in ck[0], "cookie lacks %s: %s" % (attr, ck[0]))
+        tok = r.json["token"]
+        r = expect(Client(d.port, cookie=tok).delete(
+            "/api/v1/sessions/current", headers={"X-Requested-With": "fetch"}), 204)
+        ck = r.headers["set-cookie-all"]
+        check(len(ck) == 1 and ck[0].startswith("lk_session=;") and "; Secure" in ck[0]
+              and "Max-Age=0" in ck[0], "clearing cookie: %r" % ck)
+    finally:
+        eq(d.stop(), 0, "stop")
+    eq(Daemon("secure-bad", args=["--secure-cookie", "yes"]).start(expect_fail=True), 2,
+       "--secure-cookie yes is refused")
 
 
 @test
