@@ -45,7 +45,7 @@ UNIT    := $(BUILD)/test_unit
 PREFIX  ?= /usr/local
 
 .PHONY: all deps deps-test deps-bench run test check bench clean install test-slurm faults \
-        fuzz test-install
+        fuzz test-install load soak
 all: deps $(LIBLK) $(LIBLKIO) $(LINKAGE) $(if $(DAEMON_SRC),$(DAEMON)) $(UNIT)
 
 deps:
@@ -103,9 +103,17 @@ fuzz:
 test-install:
 	@tests/install/run.sh
 
-# The kill -9 fault test at full size: 50 kills over 20 jobs.
+# The kill -9 fault test at the issue's size: 100 kills over 50 jobs of 2000 evaluations,
+# so that the kills land while jobs run (make test runs it small).
 faults: all
-	@BUILD=$(BUILD) python3 tests/faults/kill9.py --kills 50 --jobs 20 --evals 300
+	@BUILD=$(BUILD) python3 tests/faults/kill9.py --kills 100 --jobs 50 --evals 2000
+
+# Load: 64 connections for 5 minutes of reads, candidate searches and commits (p99, errors,
+# every commit in the database). Soak: a moderate load for 30 minutes, RSS every 30 s.
+load: all
+	@BUILD=$(BUILD) bench/load.sh
+soak: all
+	@BUILD=$(BUILD) bench/soak.sh
 
 bench: deps-bench all $(BUILD)/bench_core
 	OPENBLAS_NUM_THREADS=1 $(BUILD)/bench_core

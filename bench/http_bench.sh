@@ -17,31 +17,8 @@ port=$(sed -n 's/.*:\([0-9]*\)$/\1/p' "$tmp/out")
 rss() { awk '/VmRSS/ { printf "%.1f MiB\n", $2 / 1024 }' /proc/$pid/status; }
 echo "  daemon RSS at start: $(rss)"
 
-python3 - "$port" "$SHARED/characters/satyr-leg.json" "$tmp" <<'PY'
-import json, sys, urllib.request
-port, satyr, tmp = sys.argv[1], sys.argv[2], sys.argv[3]
-def call(method, path, body=None, token=None):
-    req = urllib.request.Request("http://127.0.0.1:%s%s" % (port, path), method=method,
-                                 data=json.dumps(body).encode() if body is not None else None)
-    req.add_header("Content-Type", "application/json")
-    if token:
-        req.add_header("Authorization", "Bearer " + token)
-    with urllib.request.urlopen(req) as r:
-        return json.loads(r.read() or b"{}")
-tokens = []
-for i in range(64):
-    email = "bench%d@example.com" % i
-    call("POST", "/api/v1/users", {"email": email, "password": "benchmark pass", "name": "b"})
-    tokens.append(call("POST", "/api/v1/sessions", {"email": email, "password": "benchmark pass"})["token"])
-t = call("POST", "/api/v1/teams", {"name": "bench"}, tokens[0])["team"]["id"]
-for i in range(1, 64):
-    call("POST", "/api/v1/teams/%s/members" % t, {"email": "bench%d@example.com" % i, "role": "editor"}, tokens[0])
-p = call("POST", "/api/v1/teams/%s/projects" % t, {"name": "p"}, tokens[0])["project"]["id"]
-d = call("POST", "/api/v1/projects/%s/designs" % p, {"name": "satyr", "assembly": json.load(open(satyr))}, tokens[0])["design"]["id"]
-open(tmp + "/design", "w").write(d)
-open(tmp + "/tokens.lua", "w").write("tokens = {" + ",".join('"%s"' % x for x in tokens) + "}\n")
-PY
-design=$(cat "$tmp/design")
+python3 bench/populate.py "$port" "$SHARED/characters/satyr-leg.json" "$tmp/tokens.lua"
+design=$(sed -n 's/^reads = {"\([0-9]*\)"}$/\1/p' "$tmp/tokens.lua")
 cat "$tmp/tokens.lua" > "$tmp/get.lua"
 cat >> "$tmp/get.lua" <<'LUA'
 local n = 0

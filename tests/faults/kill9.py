@@ -177,8 +177,16 @@ def main():
 
     th = threading.Thread(target=committer, daemon=True)
     th.start()
+    during_jobs = 0  # kills that landed while a job was queued or running
     for k in range(args.kills):
         time.sleep(rnd.uniform(0.2, 1.5))
+        try:
+            con = sqlite3.connect("file:%s?mode=ro" % d.db, uri=True, timeout=5)
+            during_jobs += con.execute("SELECT count(*) > 0 FROM jobs WHERE state IN "
+                                       "('queued', 'running')").fetchone()[0]
+            con.close()
+        except sqlite3.Error:
+            pass
         d.kill9()
         try:
             con = sqlite3.connect(d.db)
@@ -193,6 +201,7 @@ def main():
         d.start()
     stop.set()
     th.join(timeout=30)
+    print("     %d kills, %d of them with jobs queued or running" % (args.kills, during_jobs))
     # Every acknowledged commit is there.
     _, r = call(d, "GET", "/api/v1/designs/%s/steps" % cd["id"], token=token)
     have = {int(s["id"]) for s in r["steps"]}

@@ -1799,6 +1799,116 @@ def full_disk_writes_503_reads_work():
     con.close()
 
 
+def proc_usage(pid):
+    """(open file descriptors, threads, RSS KiB) of a process."""
+    fds = len(os.listdir("/proc/%d/fd" % pid))
+    status = open("/proc/%d/status" % pid).read()
+    threads = int(re.search(r"^Threads:\s+(\d+)", status, re.M).group(1))
+    rss = int(re.search(r"^VmRSS:\s+(\d+)", status, re.M).group(1))
+    return fds, threads, rss
+
+
+def hard_close(s):
+    """Close a socket with a reset (SO_LINGER 0), as a client that vanishes does."""
+    s.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
+    s.close()
+
+
+@test
+def abandoned_clients_cost_nothing():
+    """Clients that vanish in the middle of an SSE answer or of a slow upload leave no
+    descriptor, thread or memory behind, do not disturb others, and write nothing."""
+    d = Daemon("abandon", args=["--threads", "4", "--workers", "1", "--timeout", "2",
+                                "--per-ip-connections", "128"]).start()
+    try:
+        anon = d.client()
+        email, _ = sign_up(anon, "abandon")
+        tok = sign_in(anon, email)
+        c = d.client(tok)
+        team = expect(c.post("/api/v1/teams", {"name": "A"}), 201).json["team"]["id"]
+        proj = expect(c.post("/api/v1/teams/%s/projects" % team, {"name": "P"}),
+                      201).json["project"]["id"]
+        did = finished_design(c, proj, motors=1)
+        job = expect(c.post("/api/v1/designs/%s/optimize" % did,
+                            {"evals": 10000000, "seed": 3}), 202).json["job"]["id"]
+        wait_job(c, job, {"running"})
+        events = ("GET /api/v1/jobs/%s/events HTTP/1.1\r\nHost: x\r\n"
+                  "Authorization: Bearer %s\r\nAccept: text/event-stream\r\n\r\n"
+                  % (job, tok)).encode()
+
+        def warm():
+            # Every HTTP thread serves requests (and so holds its database connection).
+            def burst():
+                cc = d.client(tok)
+                for _ in range(25):
+                    expect(cc.get("/api/v1/jobs/" + job), 200)
+            ts = [threading.Thread(target=burst) for _ in range(8)]
+            for t in ts:
+                t.start()
+            for t in ts:
+                t.join()
+
+        warm()
+        time.sleep(0.5)
+        fds0, threads0, rss0 = proc_usage(d.proc.pid)
+        # 300 SSE clients that go away: before reading, after a few bytes, or half-way
+        # through sending their request.
+        for i in range(300):
+            s = socket.create_connection(("127.0.0.1", d.port), timeout=5)
+            if i % 3 == 2:
+                s.sendall(events[:len(events) // 2])
+            else:
+                s.sendall(events)
+                if i % 3 == 1:
+                    s.recv(20)
+            hard_close(s)
+        # 40 slow uploads of a team (one byte every 0.1 s): half vanish in the middle of
+        # the body, half stall until the server's 2 s timeout closes them.
+        body = json.dumps({"name": "never made"}).encode()
+        head = ("POST /api/v1/teams HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer %s\r\n"
+                "Content-Type: application/json\r\nContent-Length: %d\r\n\r\n"
+                % (tok, len(body))).encode()
+        slow = []
+        for _ in range(40):
+            s = socket.create_connection(("127.0.0.1", d.port), timeout=5)
+            s.sendall(head)
+            slow.append(s)
+        for k in range(5):
+            for s in slow:
+                s.sendall(body[k:k + 1])
+            time.sleep(0.1)
+            # Meanwhile the others are served.
+            eq(d.client(tok).get("/api/v1/me").status, 200, "served during slow uploads")
+            eq(d.client().get("/healthz").status, 200, "healthz during slow uploads")
+        for s in slow[:20]:
+            hard_close(s)
+        stalled = slow[20:]
+        deadline = time.time() + 10
+        for s in stalled:
+            s.settimeout(max(0.1, deadline - time.time()))
+            try:
+                got = s.recv(4096)
+            except (ConnectionResetError, socket.timeout) as e:
+                got = e
+            check(got == b"", "a stalled upload is closed after the timeout: %r" % (got,))
+            s.close()
+        teams = expect(c.get("/api/v1/teams"), 200).json["teams"]
+        eq([t["name"] for t in teams], ["A"], "no team from an unfinished upload")
+        # The job went on, and the daemon holds what it held before.
+        j = wait_job(c, job, {"running"})
+        check(j["progress"].get("generation", 0) > 0, "job progressed: %r" % j)
+        warm()
+        time.sleep(0.5)
+        fds1, threads1, rss1 = proc_usage(d.proc.pid)
+        eq(fds1, fds0, "open descriptors after 340 abandoned clients")
+        eq(threads1, threads0, "threads after 340 abandoned clients")
+        check(rss1 - rss0 < 4096, "RSS grew by %d KiB" % (rss1 - rss0))
+        expect(c.post("/api/v1/jobs/%s/cancel" % job), 200)
+        wait_job(c, job, {"cancelled"}, timeout=30)
+    finally:
+        eq(d.stop(), 0, "stop after abandoned clients")
+
+
 @test
 def idle_connections_capped_per_address():
     d = Daemon("idle", args=["--per-ip-connections", "32", "--timeout", "2"]).start()
