@@ -1274,6 +1274,11 @@ def malformed_bodies():
         ('{"email":"a@b.cd","email":"x@y.zz","password":"p"}', "duplicate_key"),
         ('{"email":"a@b.cd","password":1e400}', "number_out_of_range"),
         ('{"email":"a@b.cd","password":123456789012345678901234567890}', "number_out_of_range"),
+        # 2^63 and -2^63-1 are past int64; 2^63-1 itself parses (then has the wrong type).
+        ('{"email":"a@b.cd","password":9223372036854775808}', "number_out_of_range"),
+        ('{"email":"a@b.cd","password":-9223372036854775809}', "number_out_of_range"),
+        ('{"email":"a@b.cd","password":9223372036854775807}', "wrong_type"),
+        ('{"email":"a@b.cd","password":-9223372036854775808}', "wrong_type"),
         ('{"email":"a\\u0000@b.cd","password":"p"}', "nul_character"),
         ('{"email":"a@b.cd","password":"p"', "invalid_json"),
         ('{"email":"a@b.cd","password":"p"} trailing', "invalid_json"),
