@@ -70,6 +70,10 @@ $(LINKAGE): $(call obj,$(CLI_SRC)) $(LIBLKIO) $(LIBLK)
 	$(CC) $(LDFLAGS) -o $@ $^ $(LDLIBS_IO) $(LDLIBS_CORE)
 $(DAEMON): $(call obj,$(DAEMON_SRC)) $(LIBLKIO) $(LIBLK)
 	$(CC) $(LDFLAGS) -o $@ $^ $(LDLIBS_D) $(LDLIBS_IO) $(LDLIBS_CORE)
+# Test-only daemon whose default SQLite VFS models the page cache and crashes on cue
+# (tests/faults/crashvfs.c, run by tests/faults/crash.sh).
+$(BUILD)/linkaged-crashvfs: $(call obj,$(DAEMON_SRC) tests/faults/crashvfs.c) $(LIBLKIO) $(LIBLK)
+	$(CC) $(LDFLAGS) -o $@ $^ $(LDLIBS_D) $(LDLIBS_IO) $(LDLIBS_CORE)
 $(UNIT): $(call obj,$(UNIT_SRC)) $(LIBLKIO) $(LIBLK)
 	$(CC) $(LDFLAGS) -o $@ $^ $(LDLIBS_IO) $(LDLIBS_CORE)
 
