@@ -2,7 +2,8 @@
 # Runs every test suite of the project and closes with the total "N passed, N failed".
 # Each suite prints its own "<suite>: N passed, N failed" line; a suite that crashes or
 # prints no such line counts as one failure.
-# BUILD (default build) names the build directory.
+# BUILD (default build) names the build directory; LK_SKIP_BROWSER and LK_SKIP_INJECT skip
+# the browser and the fault-injection suites, LK_CRASH_ITERATIONS sizes the crash test.
 set -u -o pipefail
 BUILD=${BUILD:-build}
 export BUILD
@@ -31,10 +32,15 @@ suite() {
 
 suite unit "$BUILD/test_unit"
 for s in tests/cli/run.sh tests/http/run.sh tests/fab/run.sh tests/faults/run.sh \
-    tests/install/run.sh web/test/run.sh; do
+    tests/faults/crash.sh tests/faults/inject.sh tests/install/run.sh web/test/run.sh; do
     [ -x "$s" ] || continue
     if [ "$s" = web/test/run.sh ] && [ -n "${LK_SKIP_BROWSER:-}" ]; then
         echo "== $s skipped (LK_SKIP_BROWSER)"
+        continue
+    fi
+    # The fault-injection daemon is always its own ASan build: once per CI run is enough.
+    if [ "$s" = tests/faults/inject.sh ] && [ -n "${LK_SKIP_INJECT:-}" ]; then
+        echo "== $s skipped (LK_SKIP_INJECT)"
         continue
     fi
     suite "$s" "$s"
