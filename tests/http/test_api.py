@@ -1836,7 +1836,8 @@ def abandoned_clients_cost_nothing():
         did = finished_design(c, proj, motors=1)
         job = expect(c.post("/api/v1/designs/%s/optimize" % did,
                             {"evals": 10000000, "seed": 3}), 202).json["job"]["id"]
-        wait_job(c, job, {"running"})
+        # The job may converge within a second or two; its events answer either way.
+        wait_job(c, job, {"running", "done"})
         events = ("GET /api/v1/jobs/%s/events HTTP/1.1\r\nHost: x\r\n"
                   "Authorization: Bearer %s\r\nAccept: text/event-stream\r\n\r\n"
                   % (job, tok)).encode()
@@ -1900,16 +1901,17 @@ def abandoned_clients_cost_nothing():
         teams = expect(c.get("/api/v1/teams"), 200).json["teams"]
         eq([t["name"] for t in teams], ["A"], "no team from an unfinished upload")
         # The job went on, and the daemon holds what it held before.
-        j = wait_job(c, job, {"running"})
-        check(j["progress"].get("generation", 0) > 0, "job progressed: %r" % j)
+        j = wait_job(c, job, {"running", "done"})
+        check(j["progress"].get("generation", 0) > 0, "job progressed: %r" % j["state"])
+        if j["state"] == "running":
+            expect(c.post("/api/v1/jobs/%s/cancel" % job), 200)
+            wait_job(c, job, {"cancelled"}, timeout=30)
         warm()
         time.sleep(0.5)
         fds1, threads1, rss1 = proc_usage(d.proc.pid)
         eq(fds1, fds0, "open descriptors after 340 abandoned clients")
         eq(threads1, threads0, "threads after 340 abandoned clients")
         check(rss1 - rss0 < 4096, "RSS grew by %d KiB" % (rss1 - rss0))
-        expect(c.post("/api/v1/jobs/%s/cancel" % job), 200)
-        wait_job(c, job, {"cancelled"}, timeout=30)
     finally:
         eq(d.stop(), 0, "stop after abandoned clients")
 
