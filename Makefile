@@ -107,6 +107,24 @@ fuzz:
 test-install:
 	@tests/install/run.sh
 
+# Fault injection (tests/faults/inject.sh): the daemon's objects under ASan and UBSan in
+# build-inject/, linked with tests/faults/inject.c, which counts every allocation of our
+# code, jansson and SQLite, and SQLite's file I/O, and fails the N-th on request
+# (argon2 at its smallest cost there, so that the sweep does not spend its time hashing).
+INJECT_WRAP := -Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc,--wrap=strdup \
+               -Wl,--wrap=strndup,--wrap=pthread_create,--wrap=argon2id_hash_encoded
+ifeq ($(BUILD),build-inject)
+$(BUILD)/linkaged-inject: $(call obj,$(DAEMON_SRC) tests/faults/inject.c) $(LIBLKIO) $(LIBLK)
+	$(CC) $(LDFLAGS) $(INJECT_WRAP) -o $@ $^ $(LDLIBS_D) $(LDLIBS_IO) $(LDLIBS_CORE)
+else
+.PHONY: build-inject/linkaged-inject inject-clean
+build-inject/linkaged-inject:
+	@$(MAKE) --no-print-directory SANITIZE=1 BUILD=build-inject $@
+clean: inject-clean
+inject-clean:
+	rm -rf build-inject
+endif
+
 # The kill -9 fault test at the issue's size: 100 kills over 50 jobs of 2000 evaluations,
 # so that the kills land while jobs run (make test runs it small).
 faults: all

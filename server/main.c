@@ -24,6 +24,7 @@
 
 #include "http/http.h"
 #include "jobs/job.h"
+#include "lk/io.h"
 #include "store/store.h"
 
 struct config {
@@ -382,6 +383,7 @@ int main(int argc, char **argv)
         return fail("--executor: '%s' is not local or slurm", cfg.executor);
     }
     http_log_set_level(cfg.log_level);
+    lk_io_track_json();
     json_object_seed(0);
     if (want_self_test)
         return self_test();

@@ -99,7 +99,7 @@ int lk_simulate(const struct lk_assembly *a, const struct lk_sim_options *opt,
  * The normalised constraint Jacobian (FORMAT.md) of `a` at world states `states`
  * (n_comps x 3), written column-major into `jac` (3n x 3n doubles), at phase `t`
  * (motors do not depend on the state, so t only matters for nothing but clarity).
- * Returns 0 or LK_EINVAL.
+ * Returns 0, LK_ENOMEM, or the code of lk_assembly_check() for an invalid assembly.
  */
 int lk_normalised_jacobian(const struct lk_assembly *a, const double *states, double *jac);
 

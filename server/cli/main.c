@@ -6,6 +6,7 @@
 #include <string.h>
 
 #include "cli/cli.h"
+#include "lk/io.h"
 
 extern const struct cli_command *cli_commands[];
 extern int cli_n_commands;
@@ -34,6 +35,7 @@ static void usage(FILE *out)
 int main(int argc, char **argv)
 {
     openblas_set_num_threads(1);
+    lk_io_track_json(); /* documents jansson could not build whole are refused */
     qsort(cli_commands, (size_t)cli_n_commands, sizeof *cli_commands, by_name);
     if (argc < 2) {
         usage(stderr);

@@ -583,23 +583,25 @@ double lk_assembly_length(const struct lk_assembly *a)
     double cx = 0, cy = 0, ss = 0;
     int n = a->n_pins;
     if (n > 0) {
-        double(*w)[2] = malloc((size_t)n * sizeof *w);
-        if (w) {
-            for (int i = 0; i < n; i++) {
-                const struct lk_pin *p = &a->pins[i];
-                lk_world_point(a->comps[p->a].state, p->qa, w[i]);
-                cx += w[i][0];
-                cy += w[i][1];
-            }
-            cx /= n;
-            cy /= n;
-            for (int i = 0; i < n; i++)
-                ss += (w[i][0] - cx) * (w[i][0] - cx) + (w[i][1] - cy) * (w[i][1] - cy);
-            free(w);
-            double L = sqrt(ss / n);
-            if (L > 0 && isfinite(L))
-                return L;
+        /* Two passes over the pins' world points, nothing allocated: a length that fell
+         * back to the other rule when memory ran out would change every result. */
+        double w[2];
+        for (int i = 0; i < n; i++) {
+            const struct lk_pin *p = &a->pins[i];
+            lk_world_point(a->comps[p->a].state, p->qa, w);
+            cx += w[0];
+            cy += w[1];
         }
+        cx /= n;
+        cy /= n;
+        for (int i = 0; i < n; i++) {
+            const struct lk_pin *p = &a->pins[i];
+            lk_world_point(a->comps[p->a].state, p->qa, w);
+            ss += (w[0] - cx) * (w[0] - cx) + (w[1] - cy) * (w[1] - cy);
+        }
+        double L = sqrt(ss / n);
+        if (L > 0 && isfinite(L))
+            return L;
     }
     cx = cy = ss = 0;
     for (int i = 0; i < a->n_comps; i++) {

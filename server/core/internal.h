@@ -45,12 +45,14 @@ void lk__lin_free(struct lk__lin *l);
 void lk__lin_reset(struct lk__lin *l);
 /* Value array of the nnz entries, in pattern order; fill it before lk__lin_factor(). */
 double *lk__lin_values(struct lk__lin *l);
-/* Factor the current values. 0, or LK_ESINGULAR when a pivot is (numerically) zero. */
+/* Factor the current values. 0, or LK_ESINGULAR when a pivot is (numerically) zero, or
+ * LK_ENOMEM. */
 int lk__lin_factor(struct lk__lin *l);
 /* Solve A x = b (trans = 0) or A^T x = b (trans = 1) in place, with the last factors. */
 void lk__lin_solve(struct lk__lin *l, double *b, int trans);
 /* Prepare the last factors for many solves (sparse: copies them out of KLU); later
- * lk__lin_solve() calls use them. 0 or a negative code (then KLU's solve is used). */
+ * lk__lin_solve() calls use them. 0 or a negative code (then KLU's solve is used, which
+ * may differ in the last bits). */
 int lk__lin_extract(struct lk__lin *l);
 /* Sign of det(A) from the last factors: +1 or -1. */
 int lk__lin_det_sign(const struct lk__lin *l);

@@ -182,7 +182,7 @@ static int factor_sparse(struct lk__lin *l)
     if (!l->num || l->common.status != KLU_OK) {
         if (l->num)
             klu_free_numeric(&l->num, &l->common);
-        return LK_ESINGULAR;
+        return l->common.status == KLU_OUT_OF_MEMORY ? LK_ENOMEM : LK_ESINGULAR;
     }
     return 0;
 }
@@ -314,8 +314,14 @@ int lk__lin_extract(struct lk__lin *l)
         l->xQ = malloc((size_t)m * sizeof(int));
         l->xR = malloc((size_t)(m + 1) * sizeof(int));
         l->xUd = malloc((size_t)m * sizeof(double));
-        if (!l->xLp || !l->xUp || !l->xFp || !l->xP || !l->xQ || !l->xR || !l->xUd)
+        if (!l->xLp || !l->xUp || !l->xFp || !l->xP || !l->xQ || !l->xR || !l->xUd) {
+            /* All or none: the next call allocates again rather than use a NULL. */
+            free(l->xLp), free(l->xUp), free(l->xFp), free(l->xP), free(l->xQ);
+            free(l->xR), free(l->xUd);
+            l->xLp = l->xUp = l->xFp = l->xP = l->xQ = l->xR = NULL;
+            l->xUd = NULL;
             return LK_ENOMEM;
+        }
     }
     int lc = l->lcap, uc = l->ucap, fc = l->fcap, lc2 = lc, uc2 = uc, fc2 = fc;
     if (grow_to((void **)&l->xLi, &lc, lnz + 1, sizeof(int)) ||

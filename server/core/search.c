@@ -85,7 +85,9 @@ static int motor_twists(struct lk_search *s)
     int rc = LK_ENOMEM;
     if (!J || !z || !piv)
         goto out;
-    lk_normalised_jacobian(a, s->motion.states, J);
+    rc = lk_normalised_jacobian(a, s->motion.states, J);
+    if (rc)
+        goto out;
     z[s->motor_row] = 1.0;
     rc = LAPACKE_dgesv(LAPACK_COL_MAJOR, m, 1, J, m, piv, z, m) == 0 ? 0 : LK_ESINGULAR;
     if (rc)
@@ -180,7 +182,9 @@ struct lk_search *lk_search_new(const struct lk_assembly *a, int motor, struct l
         s->cy += w[1] / s->L / a->n_pins;
     }
     if ((rc = motor_twists(s))) {
-        lk_error_set(err, rc, -1, NULL, "the constraint Jacobian is singular at t = 0");
+        lk_error_set(err, rc, -1, NULL,
+                     rc == LK_ENOMEM ? "out of memory"
+                                     : "the constraint Jacobian is singular at t = 0");
         goto fail;
     }
     return s;

@@ -59,6 +59,8 @@ struct lk_solver {
     double *dmt; /* motor rates dm/dt at the current t */
     int factored; /* factors are those of J at s */
     long sigma_iters; /* inverse-iteration steps, for benchmarks */
+    int nomem; /* memory ran out in a factorisation or a solve: the simulation fails,
+                  rather than pass that off as a lock or as slightly other numbers */
 };
 
 /* ---------------------------------------------------------------- pattern */
@@ -258,6 +260,8 @@ static int factor_at(struct lk_solver *S, const double *s)
     jacobian(S, s);
     int rc = lk__lin_factor(S->lin);
     S->factored = rc == 0;
+    if (rc == LK_ENOMEM)
+        S->nomem = 1;
     return rc;
 }
 
@@ -273,8 +277,10 @@ static int damped_step(struct lk_solver *S, double mu)
     double *J = S->dense;
     lk__lin_dense(S->lin, J);
     double *A = malloc((size_t)m * m * sizeof *A);
-    if (!A)
+    if (!A) {
+        S->nomem = 1;
         return LK_ENOMEM;
+    }
     for (int i = 0; i < m; i++) {
         for (int j = 0; j <= i; j++) {
             double sum = 0;
@@ -475,7 +481,8 @@ static double sigma_min(struct lk_solver *S, int exact, int *fallbacks)
         lk__lin_dense(S->lin, S->dense);
         return lk_sigma_min_svd(S->dense, m);
     }
-    lk__lin_extract(S->lin); /* many solves follow with these factors */
+    if (lk__lin_extract(S->lin) == LK_ENOMEM) /* many solves follow with these factors */
+        S->nomem = 1;
     double *Q = S->krylov, alpha[LANCZOS_MAX], beta[LANCZOS_MAX], y[LANCZOS_MAX];
     double theta_prev = 0;
     double nv = 0;
@@ -705,10 +712,13 @@ int lk_solver_simulate(struct lk_solver *S, const struct lk_sim_options *opt,
     }
     for (int i = 0; i < S->m; i++)
         S->v[i] = 1.0;
+    S->nomem = 0;
     double res = 0;
     int rc = newton(S, 0.0, 1, &mo->newton_iterations, &res);
     if (rc) {
         lk_motion_release(mo);
+        if (S->nomem)
+            return lk_error_set(err, LK_ENOMEM, -1, NULL, "out of memory");
         if (rc == LK_ESINGULAR)
             return lk_error_set(err, LK_ESINGULAR, 0, NULL,
                                 "the constraint Jacobian is singular at t = 0: some part "
@@ -732,18 +742,22 @@ int lk_solver_simulate(struct lk_solver *S, const struct lk_sim_options *opt,
             double sig_before = j - 1 < N ? mo->sigma_min[j - 1] : NAN;
             rc = advance(S, (double)(j - 1) / N, (double)j / N, &sign, &jumped, mo, &res);
             if (rc == LK_ELOCK) {
-                add_event(mo, &ev_cap, j < N ? j : N - 1, (double)(j - 1) / N, LK_EVENT_LOCK,
-                          "no pose near the previous one between t = %.4f and %.4f: the "
-                          "mechanism locks (residual %.2g)",
-                          (double)(j - 1) / N, (double)j / N, res);
+                if (add_event(mo, &ev_cap, j < N ? j : N - 1, (double)(j - 1) / N,
+                              LK_EVENT_LOCK,
+                              "no pose near the previous one between t = %.4f and %.4f: "
+                              "the mechanism locks (residual %.2g)",
+                              (double)(j - 1) / N, (double)j / N, res))
+                    goto nomem;
                 broken = 1;
                 break;
             }
             if (jumped) {
-                add_event(mo, &ev_cap, j < N ? j : 0, (double)j / N, LK_EVENT_BRANCH_JUMP,
-                          "the pose jumps or passes a singular pose between t = %.4f and "
-                          "%.4f (sigma_min %.3g before)",
-                          (double)(j - 1) / N, (double)j / N, sig_before);
+                if (add_event(mo, &ev_cap, j < N ? j : 0, (double)j / N,
+                              LK_EVENT_BRANCH_JUMP,
+                              "the pose jumps or passes a singular pose between t = %.4f "
+                              "and %.4f (sigma_min %.3g before)",
+                              (double)(j - 1) / N, (double)j / N, sig_before))
+                    goto nomem;
                 broken = 1;
                 if (flags & LK_SIM_STOP_EARLY)
                     break;
@@ -769,21 +783,30 @@ int lk_solver_simulate(struct lk_solver *S, const struct lk_sim_options *opt,
         }
         mo->closure = cl;
         if (cl > CLOSURE_TOL) {
-            add_event(mo, &ev_cap, N - 1, 1.0, LK_EVENT_NO_CLOSURE,
-                      "after one full turn the pose differs from the start by %.3g (in "
-                      "units of L and radians)",
-                      cl);
+            if (add_event(mo, &ev_cap, N - 1, 1.0, LK_EVENT_NO_CLOSURE,
+                          "after one full turn the pose differs from the start by %.3g "
+                          "(in units of L and radians)",
+                          cl))
+                goto nomem;
             broken = 1;
         }
     } else {
         mo->closure = INFINITY;
     }
+    if (S->nomem)
+        goto nomem;
     free(s0);
     mo->valid = !broken && mo->solved == N;
     mo->sigma_iterations = S->sigma_iters;
     mo->sigma_fallbacks = fallbacks;
     S->sigma_iters = 0;
     return 0;
+nomem:
+    /* An event that cannot be recorded: the motion would hide why it is invalid. */
+    free(s0);
+    lk_motion_release(mo);
+    S->sigma_iters = 0;
+    return lk_error_set(err, LK_ENOMEM, -1, NULL, "out of memory");
 }
 
 int lk_simulate(const struct lk_assembly *a, const struct lk_sim_options *opt,
@@ -800,12 +823,17 @@ int lk_simulate(const struct lk_assembly *a, const struct lk_sim_options *opt,
 
 /* ---------------------------------------------------------------- public helpers */
 
-/* Solver state from world states, without simulating. */
-static struct lk_solver *solver_at(const struct lk_assembly *a, const double *states)
+/* Solver state from world states, without simulating; NULL with `*rc` set (LK_ENOMEM,
+ * or the assembly check's code). */
+static struct lk_solver *solver_at(const struct lk_assembly *a, const double *states,
+                                   int *rc)
 {
-    struct lk_solver *S = lk_solver_new(a, NULL);
-    if (!S)
+    struct lk_error err;
+    struct lk_solver *S = lk_solver_new(a, &err);
+    if (!S) {
+        *rc = err.code ? err.code : LK_EINVAL;
         return NULL;
+    }
     load_parameters(S);
     for (int i = 0; i < S->n; i++) {
         S->s[3 * i] = states[3 * i];
@@ -817,9 +845,10 @@ static struct lk_solver *solver_at(const struct lk_assembly *a, const double *st
 
 int lk_normalised_jacobian(const struct lk_assembly *a, const double *states, double *jac)
 {
-    struct lk_solver *S = solver_at(a, states);
+    int rc;
+    struct lk_solver *S = solver_at(a, states, &rc);
     if (!S)
-        return LK_EINVAL;
+        return rc;
     jacobian(S, S->s);
     lk__lin_dense(S->lin, jac);
     lk_solver_free(S);
@@ -829,9 +858,10 @@ int lk_normalised_jacobian(const struct lk_assembly *a, const double *states, do
 int lk_constraint_residual(const struct lk_assembly *a, const double *states, double t,
                            double *res)
 {
-    struct lk_solver *S = solver_at(a, states);
+    int rc;
+    struct lk_solver *S = solver_at(a, states, &rc);
     if (!S)
-        return LK_EINVAL;
+        return rc;
     residual(S, S->s, t, res);
     lk_solver_free(S);
     return 0;

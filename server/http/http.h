@@ -163,6 +163,7 @@ struct http_request {
     struct http_header headers[HTTP_MAX_HEADERS];
     int n_headers;
     int queued;
+    int incomplete; /* a header could not be added (out of memory): a success is a 500 */
 };
 
 /* Path parameter `name` (borrowed), or NULL. */
@@ -215,6 +216,16 @@ int http_error_field(struct http_request *rq, int status, const char *code,
 /* Answer 500 "internal" without detail (the cause is logged, not sent). */
 int http_internal(struct http_request *rq, const char *what);
 
+/*
+ * Whether jansson failed an allocation on this thread since the request's dispatch
+ * began (lk_io_json_failures()): some document built since may lack a value that
+ * json_object_set_new() or json_array_append_new() quietly dropped. Handlers check it
+ * before they store JSON text; the dispatcher turns a success answered meanwhile into a
+ * 500. http_json_mark() starts the count (the dispatcher calls it).
+ */
+int http_json_incomplete(void);
+void http_json_mark(void);
+
 /* ------------------------------------------------------------------------------------ */
 /* JSON bodies                                                                          */
 /* ------------------------------------------------------------------------------------ */
@@ -227,7 +238,7 @@ int http_internal(struct http_request *rq, const char *what);
  * (checked on the raw text before parsing), duplicate keys, NUL characters, numbers
  * that overflow a double or a 64-bit integer, invalid UTF-8 and trailing garbage are
  * refused. Returns the object (caller decrefs) or NULL with `code` (static, e.g.
- * "duplicate_key") and `msg` filled.
+ * "duplicate_key") and `msg` filled; `code` "out_of_memory" is no fault of the text.
  */
 json_t *http_json_parse(const char *text, size_t len, const char **code, char *msg,
                         size_t msgn);
@@ -288,6 +299,17 @@ struct http_server *http_server_start(const struct http_config *cfg, int *port, 
  * then close every connection and free the server.
  */
 void http_server_stop(struct http_server *srv, int grace_ms);
+
+/*
+ * Test-only hook, defined by the fault-injection build alone (tests/faults/inject.c):
+ * weak and undefined in linkaged, which pays one NULL test per call. On the request's
+ * thread, BEGIN comes when a request is first seen (before routing), ENTER and LEAVE
+ * bracket every later access-handler call, and RESPOND comes once the answer is final
+ * (serialised, before its headers are attached; the hook may add headers).
+ */
+enum http_test_phase { HTTP_TEST_BEGIN, HTTP_TEST_ENTER, HTTP_TEST_RESPOND, HTTP_TEST_LEAVE };
+void http_test_hook(struct http_request *rq, enum http_test_phase phase)
+    __attribute__((weak));
 
 /* Serve a static file for GET `rq` from the web directory (http_static.c). */
 int http_static(struct http_request *rq);

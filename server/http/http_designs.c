@@ -311,7 +311,7 @@ int http_design_create_from(struct http_request *rq, const struct store_project 
     json_decref(summary);
     json_decref(doc);
     lk_assembly_release(a);
-    if (!text || !motors || !stext) {
+    if (!text || !motors || !stext || http_json_incomplete()) {
         free(text);
         free(motors);
         free(stext);
@@ -391,6 +391,10 @@ int http_h_design_motion(struct http_request *rq)
     struct lk_motion m;
     memset(&m, 0, sizeof m);
     rc = lk_simulate(&a, &opt, &m, &err);
+    if (rc == LK_ENOMEM) {
+        lk_assembly_release(&a);
+        return http_internal(rq, "simulate");
+    }
     if (rc != 0) {
         lk_assembly_release(&a);
         return http_error(rq, 422, "simulation_failed", "%s%s%s", lk_strerror(rc),
@@ -404,6 +408,10 @@ int http_h_design_motion(struct http_request *rq)
     if (!text)
         return http_internal(rq, "motion write");
     len = strlen(text);
+    if (http_json_incomplete()) {
+        free(text);
+        return http_internal(rq, "motion write");
+    }
     motion_put(d.current_step, text, len);
     rq->status = 200;
     rq->resp_text = text;
@@ -750,7 +758,7 @@ int http_h_design_candidates(struct http_request *rq)
                   cs.minima, "valid", cs.valid, "elapsed_ms", ms, "candidates", list);
     lk_candidates_release(&cs);
     lk_assembly_release(&a);
-    if (!text || !body) {
+    if (!text || !body || http_json_incomplete()) {
         free(text);
         json_decref(body);
         return http_internal(rq, "candidates json");
@@ -830,10 +838,15 @@ static int build_candidate(struct http_request *rq, const struct store_design *d
         struct lk_motion m0;
         struct lk_error err;
         memset(&m0, 0, sizeof m0);
-        if (lk_simulate(a, NULL, &m0, &err) == 0 && m0.solved == m0.samples &&
-            lk_target_from_motion(&own, a, &m0) == 0)
+        rc = lk_simulate(a, NULL, &m0, &err);
+        if (rc == 0 && m0.solved == m0.samples &&
+            (rc = lk_target_from_motion(&own, a, &m0)) == 0)
             tg = &own;
         lk_motion_release(&m0);
+        if (rc == LK_ENOMEM) {
+            json_decref(list);
+            return http_internal(rq, "candidate target");
+        }
     }
     rc = lk_replace_motor(a, m, ca, qa, cb, qb, json_number_value(len), tg, out);
     lk_target_release(&own);
@@ -944,6 +957,11 @@ int http_h_design_commit(struct http_request *rq)
     memset(&mb, 0, sizeof mb);
     lk_error_clear(&err);
     rc = lk_simulate(&b, NULL, &mb, &err);
+    if (rc == LK_ENOMEM) {
+        lk_assembly_release(&b);
+        json_decref(summary);
+        return http_internal(rq, "simulate");
+    }
     if (rc != 0 || !mb.valid) {
         const struct lk_event *e = rc == 0 && mb.n_events ? &mb.events[0] : NULL;
         rc = http_error_field(rq, 422, cand ? "invalid_candidate" : "invalid_auxiliary",
@@ -978,10 +996,10 @@ int http_h_design_commit(struct http_request *rq)
     lk_assembly_release(&b);
     int64_t step = 0;
     enum store_role role = d.role;
-    rc = text && motors && stext ? store_step_add(d.id, version, d.current_step,
-                                                  cand ? "candidate" : "auxiliary", text,
-                                                  motors, stext, rq->user_id, &d, &step)
-                                 : STORE_ERROR;
+    rc = text && motors && stext && !http_json_incomplete()
+             ? store_step_add(d.id, version, d.current_step, cand ? "candidate" : "auxiliary",
+                              text, motors, stext, rq->user_id, &d, &step)
+             : STORE_ERROR;
     free(text);
     free(motors);
     free(stext);

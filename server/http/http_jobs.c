@@ -135,13 +135,16 @@ int http_h_optimize(struct http_request *rq)
     struct lk_error err;
     struct lk_design_space sp;
     int space = -1;
-    if (st.assembly && lk_io_read_assembly(st.assembly, strlen(st.assembly), &a, &err) == 0) {
+    if (st.assembly &&
+        (space = lk_io_read_assembly(st.assembly, strlen(st.assembly), &a, &err)) == 0) {
         space = lk_design_space_init(&sp, &a, 0, &err);
         if (space == 0)
             lk_design_space_release(&sp);
         lk_assembly_release(&a);
     }
     store_step_release(&st);
+    if (space == LK_ENOMEM)
+        return http_internal(rq, "design space");
     if (space != 0)
         return http_error(rq, 409, "nothing_to_optimize",
                           "the current step has no links added by topology design yet: "
@@ -373,12 +376,20 @@ int http_h_job_progress(struct http_request *rq)
         return rq->status;
     int64_t id = j.id;
     char *previous = j.progress ? strdup(j.progress) : NULL;
+    int lost = j.progress && !previous; /* out of memory: the history would restart */
     store_job_release(&j);
+    if (lost)
+        return http_internal(rq, "job progress");
     json_int_t lease = json_integer_value(http_body(rq, "lease"));
     const char *ck = json_string_value(http_body(rq, "checkpoint"));
     unsigned char *blob = NULL;
     size_t n = 0;
-    if (strlen(ck) > MAX_CHECKPOINT / 3 * 4 || lk_io_base64_decode(ck, &blob, &n) != 0) {
+    int dec = strlen(ck) > MAX_CHECKPOINT / 3 * 4 ? -1 : lk_io_base64_decode(ck, &blob, &n);
+    if (dec == LK_ENOMEM) {
+        free(previous);
+        return http_internal(rq, "job progress checkpoint");
+    }
+    if (dec != 0) {
         free(previous);
         return http_error_field(rq, 422, "invalid_field", "checkpoint",
                                 "checkpoint must be base64 with padding");
@@ -387,9 +398,10 @@ int http_h_job_progress(struct http_request *rq)
     free(previous);
     int cancel = 0, pause = 0;
     /* An empty checkpoint keeps the previous one. */
-    int rc = text ? store_job_progress(id, lease, text, n ? blob : NULL, n,
-                                       (int64_t)time(NULL), JOB_LEASE_S, &cancel, &pause)
-                  : STORE_ERROR;
+    int rc = text && !http_json_incomplete()
+                 ? store_job_progress(id, lease, text, n ? blob : NULL, n, (int64_t)time(NULL),
+                                      JOB_LEASE_S, &cancel, &pause)
+                 : STORE_ERROR;
     free(text);
     free(blob);
     if (rc == STORE_CONFLICT)
@@ -425,7 +437,10 @@ int http_h_job_result(struct http_request *rq)
         /* Checked, and stored as the local workers write it. */
         struct lk_assembly a;
         struct lk_error err;
-        if (lk_io_assembly_from_json(asm_, &a, &err) != 0)
+        rc = lk_io_assembly_from_json(asm_, &a, &err);
+        if (rc == LK_ENOMEM)
+            return http_internal(rq, "job result read");
+        if (rc != 0)
             return http_error_field(rq, 422, "invalid_assembly", "assembly", "%s: %s",
                                     err.path, err.text);
         text = lk_io_write_assembly(&a);
@@ -450,6 +465,12 @@ int http_h_job_result(struct http_request *rq)
     json_t *prog = http_body(rq, "progress");
     if (prog)
         ptext = json_dumps(prog, JSON_COMPACT);
+    if ((prog && !ptext) || http_json_incomplete()) {
+        free(text);
+        free(stext);
+        free(ptext);
+        return http_internal(rq, "job result");
+    }
     int64_t step = 0;
     rc = store_job_finish(id, lease, asm_ ? "done" : "failed", ptext, error, text,
                           asm_ ? "[]" : NULL, stext, &step);

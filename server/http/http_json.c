@@ -11,6 +11,7 @@
 #include <time.h>
 
 #include "http/http.h"
+#include "lk/io.h"
 #include "store/store.h"
 
 /* ------------------------------------------------------------------------------------ */
@@ -154,6 +155,18 @@ int http_internal(struct http_request *rq, const char *what)
     return http_error(rq, 500, "internal", "internal error");
 }
 
+static _Thread_local unsigned long json_mark;
+
+void http_json_mark(void)
+{
+    json_mark = lk_io_json_failures();
+}
+
+int http_json_incomplete(void)
+{
+    return lk_io_json_failures() != json_mark;
+}
+
 json_t *http_time_json(int64_t t)
 {
     char buf[32];
@@ -226,7 +239,17 @@ json_t *http_json_parse(const char *text, size_t len, const char **code, char *m
         return NULL;
     }
     json_error_t jerr;
+    unsigned long failures = lk_io_json_failures();
     json_t *root = json_loadb(text, len, JSON_REJECT_DUPLICATES | JSON_DECODE_ANY, &jerr);
+    if (lk_io_json_failures() != failures ||
+        (!root && json_error_code(&jerr) == json_error_out_of_memory)) {
+        /* Not the client's fault (the caller answers 500); jansson may even have
+         * returned a document with a string cut short. */
+        json_decref(root);
+        *code = "out_of_memory";
+        snprintf(msg, msgn, "out of memory");
+        return NULL;
+    }
     if (!root) {
         switch (json_error_code(&jerr)) {
         case json_error_duplicate_key:

@@ -24,6 +24,7 @@
 #include <unistd.h>
 
 #include "http/http.h"
+#include "lk/io.h"
 
 /* Bytes of an over-limit chunked body read and dropped before the connection is closed.
  */
@@ -79,8 +80,10 @@ void http_add_header(struct http_request *rq, const char *name, const char *valu
     if (rq->n_headers >= HTTP_MAX_HEADERS)
         return;
     char *v = strdup(value);
-    if (!v)
+    if (!v) {
+        rq->incomplete = 1;
         return;
+    }
     rq->headers[rq->n_headers].name = name;
     rq->headers[rq->n_headers].value = v;
     rq->n_headers++;
@@ -100,6 +103,15 @@ static void reset_response(struct http_request *rq)
     if (rq->resp_fd >= 0)
         close(rq->resp_fd);
     rq->resp_fd = -1;
+}
+
+/* Forget the headers added so far (a success turned into an error). */
+static void drop_headers(struct http_request *rq)
+{
+    for (int i = 0; i < rq->n_headers; i++)
+        free(rq->headers[i].value);
+    rq->n_headers = 0;
+    rq->incomplete = 0;
 }
 
 static void request_free(struct http_request *rq)
@@ -138,14 +150,24 @@ static int is_api_path(const char *url)
 /* Responses                                                                            */
 /* ------------------------------------------------------------------------------------ */
 
+/* The answer when memory ran out even for the error's own body. */
+static const char oom_body[] = "{\"error\":{\"code\":\"internal\",\"message\":"
+                               "\"out of memory\"}}";
+
 /* Queue the response the handler left in `rq`. */
 static enum MHD_Result send_response(struct http_server *srv, struct http_request *rq)
 {
     struct MHD_Response *resp = NULL;
     if (rq->resp) {
+        /* jansson leaves out an object's key it ran out of memory for: not JSON. */
+        unsigned long failures = lk_io_json_failures();
         char *text = json_dumps(rq->resp, JSON_COMPACT | JSON_ENSURE_ASCII);
         json_decref(rq->resp);
         rq->resp = NULL;
+        if (text && lk_io_json_failures() != failures) {
+            free(text);
+            text = NULL;
+        }
         if (text) {
             size_t len = strlen(text);
             text[len] = '\0';
@@ -156,6 +178,13 @@ static enum MHD_Result send_response(struct http_server *srv, struct http_reques
             rq->status = 500;
         }
     }
+    /* Every error has a JSON body: an error without one ran out of memory making it. */
+    if (rq->status >= 400 && !rq->resp_text && rq->resp_fd < 0) {
+        rq->status = 500;
+        rq->content_type = "application/json";
+    }
+    if (http_test_hook)
+        http_test_hook(rq, HTTP_TEST_RESPOND);
     if (rq->resp_fd >= 0) {
         resp = MHD_create_response_from_fd64(rq->resp_fd_size, rq->resp_fd);
         if (resp)
@@ -165,6 +194,9 @@ static enum MHD_Result send_response(struct http_server *srv, struct http_reques
                                                MHD_RESPMEM_MUST_FREE);
         if (resp)
             rq->resp_text = NULL;
+    } else if (rq->status >= 400) {
+        resp = MHD_create_response_from_buffer(sizeof oom_body - 1, (void *)oom_body,
+                                               MHD_RESPMEM_PERSISTENT);
     } else {
         resp = MHD_create_response_from_buffer(0, (void *)"", MHD_RESPMEM_PERSISTENT);
     }
@@ -245,6 +277,7 @@ static int content_type_is_json(const char *ct)
 /* Run everything between the full body and the handler. Returns the status. */
 static int dispatch(struct http_request *rq)
 {
+    http_json_mark();
     if (rq->route == -2)
         return http_static(rq);
     const struct http_route *r = &http_routes[rq->route];
@@ -268,6 +301,8 @@ static int dispatch(struct http_request *rq)
         const char *code = NULL;
         char msg[200];
         rq->json = http_json_parse(rq->body, rq->body_len, &code, msg, sizeof msg);
+        if (!rq->json && strcmp(code, "out_of_memory") == 0)
+            return http_internal(rq, "body parse");
         if (!rq->json)
             return http_error(rq, 400, code, "%s", msg);
         if (http_check_body(rq, r->body) != 0)
@@ -283,16 +318,19 @@ static int dispatch(struct http_request *rq)
         reset_response(rq);
         return http_internal(rq, "handler");
     }
+    /* A success with a value or header left out for want of memory is not one. */
+    if (status < 400 && (rq->incomplete || http_json_incomplete())) {
+        reset_response(rq);
+        drop_headers(rq);
+        return http_internal(rq, "out of memory building the answer");
+    }
     return status;
 }
 
-static enum MHD_Result access_cb(void *cls, struct MHD_Connection *conn, const char *url,
-                                 const char *method, const char *version,
-                                 const char *upload_data, size_t *upload_size,
-                                 void **con_cls)
+static enum MHD_Result serve(struct http_server *srv, struct MHD_Connection *conn,
+                             const char *url, const char *method, const char *upload_data,
+                             size_t *upload_size, void **con_cls)
 {
-    (void)version;
-    struct http_server *srv = cls;
     struct http_request *rq = *con_cls;
 
     if (!rq) {
@@ -312,6 +350,8 @@ static enum MHD_Result access_cb(void *cls, struct MHD_Connection *conn, const c
         rq->route = -1;
         rq->route_label = "unmatched";
         client_ip(rq);
+        if (http_test_hook)
+            http_test_hook(rq, HTTP_TEST_BEGIN);
 
         unsigned allow = 0;
         int idx = http_route_match(method, url, rq->pathbuf, sizeof rq->pathbuf,
@@ -362,8 +402,11 @@ static enum MHD_Result access_cb(void *cls, struct MHD_Connection *conn, const c
             }
             if (n > 0) {
                 rq->body = malloc((size_t)n + 1);
-                if (!rq->body)
-                    return MHD_NO;
+                if (!rq->body) {
+                    rq->too_large = 1; /* answered early: the connection closes unread */
+                    http_internal(rq, "out of memory for the body");
+                    return send_response(srv, rq);
+                }
                 rq->body_cap = (size_t)n + 1;
             }
         }
@@ -415,8 +458,16 @@ static enum MHD_Result access_cb(void *cls, struct MHD_Connection *conn, const c
             if (cap > rq->body_limit + 1)
                 cap = rq->body_limit + 1;
             char *nb = realloc(rq->body, cap);
-            if (!nb)
-                return MHD_NO;
+            if (!nb) {
+                /* Answered with a 500 once the rest of the body is read and dropped. */
+                rq->too_large = 1;
+                free(rq->body);
+                rq->body = NULL;
+                rq->body_cap = 0;
+                rq->body_len += n;
+                http_internal(rq, "out of memory for the body");
+                return MHD_YES;
+            }
             rq->body = nb;
             rq->body_cap = cap;
         }
@@ -430,6 +481,22 @@ static enum MHD_Result access_cb(void *cls, struct MHD_Connection *conn, const c
         return send_response(srv, rq);
     rq->status = dispatch(rq);
     return send_response(srv, rq);
+}
+
+static enum MHD_Result access_cb(void *cls, struct MHD_Connection *conn, const char *url,
+                                 const char *method, const char *version,
+                                 const char *upload_data, size_t *upload_size,
+                                 void **con_cls)
+{
+    (void)version;
+    if (!http_test_hook)
+        return serve(cls, conn, url, method, upload_data, upload_size, con_cls);
+    if (*con_cls)
+        http_test_hook(*con_cls, HTTP_TEST_ENTER);
+    enum MHD_Result r = serve(cls, conn, url, method, upload_data, upload_size, con_cls);
+    if (*con_cls)
+        http_test_hook(*con_cls, HTTP_TEST_LEAVE);
+    return r;
 }
 
 static void completed_cb(void *cls, struct MHD_Connection *conn, void **con_cls,

@@ -104,6 +104,10 @@ int http_h_design_shape(struct http_request *rq)
     }
     struct lk_sim_options so = {0, LK_SIM_NO_SIGMA};
     rc = lk_simulate(&a, &so, &m, &err);
+    if (rc == LK_ENOMEM) {
+        status = http_internal(rq, "simulate");
+        goto out;
+    }
     if (rc != 0 || m.solved < 1) {
         status = http_error(rq, 422, "simulation_failed", "%s%s%s",
                             rc ? lk_strerror(rc) : "the mechanism does not assemble",
@@ -143,7 +147,7 @@ int http_h_design_shape(struct http_request *rq)
     json_decref(adoc);
     motors = http_design_joint_motors(&a);
     stext = json_dumps(summary, JSON_COMPACT);
-    if (!text || !motors || !stext) {
+    if (!text || !motors || !stext || http_json_incomplete()) {
         status = http_internal(rq, "assembly write");
         goto out;
     }

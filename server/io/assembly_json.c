@@ -10,12 +10,80 @@
 #include <errno.h>
 #include <stdarg.h>
 #include <math.h>
+#include <pthread.h>
+#include <stdatomic.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <unistd.h>
 
 #include "lk/io.h"
+
+/* ---------------------------------------------------------------- out of memory */
+
+static _Thread_local unsigned long json_failures;
+
+/*
+ * Spare blocks for jansson. jansson 2.14 does not survive every failed allocation: its
+ * lexer ignores a failure to save a character of the token it reads (a small buffer that
+ * grows to 32, then 64 bytes on long numbers) and then asserts that the character is
+ * there (load.c, lex_unget_unsave), which aborts the process. So a small block that
+ * malloc refuses comes from these spares, made with malloc beforehand and refilled once
+ * malloc works again; the failure still counts, so the document is refused all the same.
+ */
+#define SPARES     16
+#define SPARE_SIZE 64
+
+static void *spares[SPARES];
+static atomic_int n_spares;
+static pthread_mutex_t spare_lock = PTHREAD_MUTEX_INITIALIZER;
+
+static void refill(void)
+{
+    void *s = malloc(SPARE_SIZE);
+    if (!s)
+        return;
+    pthread_mutex_lock(&spare_lock);
+    if (atomic_load(&n_spares) < SPARES) {
+        spares[atomic_load(&n_spares)] = s;
+        atomic_fetch_add(&n_spares, 1);
+        s = NULL;
+    }
+    pthread_mutex_unlock(&spare_lock);
+    free(s);
+}
+
+static void *track_malloc(size_t n)
+{
+    void *p = malloc(n);
+    if (p) {
+        if (atomic_load_explicit(&n_spares, memory_order_relaxed) < SPARES)
+            refill();
+        return p;
+    }
+    json_failures++;
+    if (n > SPARE_SIZE)
+        return NULL;
+    pthread_mutex_lock(&spare_lock);
+    if (atomic_load(&n_spares) > 0) {
+        atomic_fetch_sub(&n_spares, 1);
+        p = spares[atomic_load(&n_spares)];
+    }
+    pthread_mutex_unlock(&spare_lock);
+    return p;
+}
+
+void lk_io_track_json(void)
+{
+    for (int i = 0; i < SPARES; i++)
+        refill();
+    json_set_alloc_funcs(track_malloc, free);
+}
+
+unsigned long lk_io_json_failures(void)
+{
+    return json_failures;
+}
 
 /* ---------------------------------------------------------------- parsing */
 
@@ -78,7 +146,16 @@ json_t *lk_io_parse(const char *text, size_t len, struct lk_error *err)
         return NULL;
     }
     json_error_t je;
+    unsigned long failures = json_failures;
     json_t *doc = json_loadb(text, len, JSON_REJECT_DUPLICATES, &je);
+    if (json_failures != failures ||
+        (!doc && json_error_code(&je) == json_error_out_of_memory)) {
+        /* Not a syntax error; and a document made meanwhile may hold a number whose
+         * digits jansson could not all keep. */
+        json_decref(doc);
+        lk_error_set(err, LK_ENOMEM, -1, "$", "out of memory");
+        return NULL;
+    }
     if (!doc) {
         const char *why = je.text;
         if (strstr(why, "JSON_ALLOW_NUL"))
@@ -256,6 +333,7 @@ static int object_extras(struct reader *r, const json_t *obj, const char *const 
     *extra = NULL;
     if (!json_is_object(obj))
         return fail(r, LK_EFORMAT, "expected an object, got %s", type_name(obj));
+    unsigned long failures = json_failures;
     json_t *rest = NULL;
     const char *key;
     json_t *val;
@@ -274,8 +352,11 @@ static int object_extras(struct reader *r, const json_t *obj, const char *const 
     if (rest) {
         *extra = json_dumps(rest, JSON_COMPACT | JSON_PRESERVE_ORDER);
         json_decref(rest);
-        if (!*extra)
-            return fail(r, LK_ENOMEM, "out of memory");
+    }
+    if ((rest && !*extra) || json_failures != failures) {
+        free(*extra); /* a member left out */
+        *extra = NULL;
+        return fail(r, LK_ENOMEM, "out of memory");
     }
     return 0;
 }
@@ -739,12 +820,18 @@ int lk_io_assembly_from_json(const json_t *doc, struct lk_assembly *a, struct lk
             rc = fail(&r, LK_EFORMAT, "expected a string, got %s", type_name(v));
             goto out;
         }
-        a->name = dupstr(json_string_value(v));
+        if (!(a->name = dupstr(json_string_value(v)))) {
+            rc = fail(&r, LK_ENOMEM, "out of memory");
+            goto out;
+        }
     }
     if ((v = member(&r, doc, "$", "units", 0, &rc))) {
         if ((rc = get_string(&r, v, &s)))
             goto out;
-        a->units = dupstr(s);
+        if (!(a->units = dupstr(s))) {
+            rc = fail(&r, LK_ENOMEM, "out of memory");
+            goto out;
+        }
     }
     v = member(&r, doc, "$", "samples", 1, &rc);
     if (rc)
@@ -849,6 +936,7 @@ static json_t *tracks_json(const struct lk_track *t, int n, int samples, int wid
 
 json_t *lk_io_assembly_to_json(const struct lk_assembly *a)
 {
+    unsigned long failures = json_failures;
     json_t *doc = json_object();
     if (!doc)
         return NULL;
@@ -944,6 +1032,10 @@ json_t *lk_io_assembly_to_json(const struct lk_assembly *a)
         json_object_set_new(doc, "target", o);
     }
     merge_extra(doc, a->extra);
+    if (json_failures != failures) {
+        json_decref(doc); /* a value is missing */
+        return NULL;
+    }
     return doc;
 }
 
@@ -952,8 +1044,13 @@ char *lk_io_write_assembly(const struct lk_assembly *a)
     json_t *doc = lk_io_assembly_to_json(a);
     if (!doc)
         return NULL;
+    unsigned long failures = json_failures;
     char *text = json_dumps(doc, JSON_INDENT(2) | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(17));
     json_decref(doc);
+    if (text && json_failures != failures) {
+        free(text); /* jansson leaves out a key it runs out of memory for */
+        return NULL;
+    }
     if (!text)
         return NULL;
     size_t n = strlen(text);
@@ -971,6 +1068,7 @@ char *lk_io_write_assembly(const struct lk_assembly *a)
 
 json_t *lk_io_motion_to_json(const struct lk_assembly *a, const struct lk_motion *m)
 {
+    unsigned long failures = json_failures;
     json_t *doc = json_object();
     if (!doc)
         return NULL;
@@ -1010,6 +1108,10 @@ json_t *lk_io_motion_to_json(const struct lk_assembly *a, const struct lk_motion
     json_object_set_new(doc, "markers", markers);
     json_object_set_new(doc, "sigma_min", jnums(m->sigma_min, (size_t)m->solved));
     json_object_set_new(doc, "residual", jnums(m->residual, (size_t)m->solved));
+    if (json_failures != failures) {
+        json_decref(doc);
+        return NULL;
+    }
     return doc;
 }
 

@@ -33,7 +33,7 @@ char *lk_io_base64_encode(const void *data, size_t n)
 }
 
 /* Decode base64 `s` (padding required, no whitespace) into `*out` (caller frees).
- * 0, or -1 when malformed or out of memory. */
+ * 0, -1 when malformed, or LK_ENOMEM. */
 int lk_io_base64_decode(const char *s, unsigned char **out, size_t *n)
 {
     size_t len = strlen(s);
@@ -43,7 +43,7 @@ int lk_io_base64_decode(const char *s, unsigned char **out, size_t *n)
         return -1;
     unsigned char *o = malloc(len / 4 * 3 + 1);
     if (!o)
-        return -1;
+        return LK_ENOMEM;
     size_t k = 0;
     for (size_t i = 0; i < len; i += 4) {
         uint32_t v = 0;

@@ -109,8 +109,11 @@ int lk_character_from_json(const json_t *doc, const char *d, struct lk_character
                           LK_MAX_SAMPLES);
         goto out;
     }
-    if (json_is_string(v = json_object_get(doc, "name")))
-        out->name = strdup(json_string_value(v));
+    if (json_is_string(v = json_object_get(doc, "name")) &&
+        !(out->name = strdup(json_string_value(v)))) {
+        rc = lk_error_set(err, LK_ENOMEM, -1, NULL, "out of memory");
+        goto out;
+    }
     const json_t *arr = json_object_get(doc, "linkages");
     if (!json_is_array(arr) || json_array_size(arr) == 0 || json_array_size(arr) > 64) {
         rc = lk_error_set(err, LK_EFORMAT, -1, "$.linkages",
@@ -140,7 +143,10 @@ int lk_character_from_json(const json_t *doc, const char *d, struct lk_character
                                   json_string_value(id));
                 goto out;
             }
-        p->id = strdup(json_string_value(id));
+        if (!(p->id = strdup(json_string_value(id)))) {
+            rc = lk_error_set(err, LK_ENOMEM, -1, NULL, "out of memory");
+            goto out;
+        }
         out->n++;
         const json_t *file = json_object_get(lk, "file"), *as = json_object_get(lk, "assembly");
         struct lk_error sub;

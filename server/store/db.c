@@ -138,9 +138,21 @@ static sqlite3 *open_conn(int autocheckpoint)
     return db;
 }
 
+/*
+ * The ROLLBACK of this thread's connection (store_db()), prepared when it opens: a
+ * transaction must roll back when memory has run out, and preparing the statement then
+ * needs memory too. Without it the transaction would stay open, holding the write lock,
+ * and the next request on this thread would read its half-made changes.
+ */
+static _Thread_local sqlite3_stmt *rollback_st;
+
 static void close_conn(void *p)
 {
     sqlite3 *db = p;
+    if (db && rollback_st && sqlite3_db_handle(rollback_st) == db) {
+        sqlite3_finalize(rollback_st);
+        rollback_st = NULL;
+    }
     if (db && sqlite3_close(db) != SQLITE_OK)
         store__log(STORE_LOG_WARN, "closing a connection: %s", sqlite3_errmsg(db));
 }
@@ -153,8 +165,13 @@ sqlite3 *store_db(void)
     if (db)
         return db;
     db = open_conn(0);
-    if (db && pthread_setspecific(conn_key, db) != 0) {
+    if (db && sqlite3_prepare_v2(db, "ROLLBACK", -1, &rollback_st, NULL) != SQLITE_OK) {
+        store__log(STORE_LOG_ERROR, "preparing ROLLBACK: %s", sqlite3_errmsg(db));
         sqlite3_close(db);
+        return NULL;
+    }
+    if (db && pthread_setspecific(conn_key, db) != 0) {
+        close_conn(db);
         db = NULL;
     }
     return db;
@@ -183,7 +200,7 @@ int store__commit(sqlite3 *db)
     int rc = sqlite3_exec(db, "COMMIT", NULL, NULL, NULL);
     if (rc != SQLITE_OK) {
         store__fail(db, rc, "commit");
-        sqlite3_exec(db, "ROLLBACK", NULL, NULL, NULL);
+        store__rollback(db);
         return STORE_ERROR;
     }
     return STORE_OK;
@@ -191,6 +208,12 @@ int store__commit(sqlite3 *db)
 
 void store__rollback(sqlite3 *db)
 {
+    if (sqlite3_get_autocommit(db))
+        return;
+    if (rollback_st && sqlite3_db_handle(rollback_st) == db) {
+        sqlite3_step(rollback_st);
+        sqlite3_reset(rollback_st);
+    }
     if (!sqlite3_get_autocommit(db))
         sqlite3_exec(db, "ROLLBACK", NULL, NULL, NULL);
 }

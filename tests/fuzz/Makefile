@@ -61,11 +61,11 @@ $(BUILD)/fuzz_assembly: $(call obj,tests/fuzz/fuzz_assembly.c) $(LIBLK)
 $(BUILD)/fuzz_bvh: $(call obj,tests/fuzz/fuzz_bvh.c) $(LIBLK)
 	$(CC) $(LDFLAGS) -o $@ $^ $(LIBS_CORE)
 
-$(BUILD)/fuzz_http_route: $(call obj,tests/fuzz/fuzz_http_route.c) $(HTTPOBJ)
-	$(CC) $(LDFLAGS) -o $@ $^ -ljansson
+$(BUILD)/fuzz_http_route: $(call obj,tests/fuzz/fuzz_http_route.c) $(HTTPOBJ) $(LIBLK)
+	$(CC) $(LDFLAGS) -o $@ $^ $(LIBS_CORE)
 
-$(BUILD)/fuzz_http_request: $(call obj,tests/fuzz/fuzz_http_request.c) $(HTTPOBJ)
-	$(CC) $(LDFLAGS) -o $@ $^ -ljansson
+$(BUILD)/fuzz_http_request: $(call obj,tests/fuzz/fuzz_http_request.c) $(HTTPOBJ) $(LIBLK)
+	$(CC) $(LDFLAGS) -o $@ $^ $(LIBS_CORE)
 
 $(BUILD)/fuzz_http_json: $(call obj,tests/fuzz/fuzz_http_json.c) $(HTTPOBJ) $(LIBLK)
 	$(CC) $(LDFLAGS) -o $@ $^ $(LIBS_CORE)
