@@ -28,10 +28,13 @@ After a write answered with a 5xx the database row counts are either untouched o
 exactly as by a successful request (a change is all or nothing; "committed, answer
 lost" is counted and listed), and the same request without a fault then succeeds.
 Requests with many counted calls are swept exhaustively up to --exhaustive calls
-(default 400 for mode "once", --exhaustive-from 60 for "from"; a few heavy samples
-lower), and past that --samples values of N (default 60) are spread over the rest with
-a stride whose offset comes from a random generator seeded with --seed (default 1) and
-the sample's name, so a run is reproducible; N then goes on one by one past the count.
+(default 400 for mode "once", --exhaustive-from 60 for "from"; the heavy samples -
+candidate search, commit, shape, the simulation of a new design - 40 to 200, unless
+--no-limits), and past that --samples values of N (default 60) are spread over the
+rest with a stride whose offset comes from a random generator seeded with --seed
+(default 1) and the sample's name, so a run is reproducible; N then goes on one by one
+past the count. `--exhaustive 100000 --no-limits --modes once --kinds alloc` sweeps
+every N of every sample (about an hour here).
 At the end the daemon gets SIGTERM and must exit 0 with no AddressSanitizer,
 LeakSanitizer or UBSan report on its stderr; first of all a daemon that leaks on purpose
 (X-Lk-Fault: leak 1) must be reported, so a LeakSanitizer that cannot run here fails
@@ -327,8 +330,10 @@ def diff_hint(r, expected, ids, kind, mask=()):
         return "status %d, want %d" % (got[0], want[0])
     if got[1] != want[1]:
         return "headers %r, want %r" % (got[1], want[1])
-    g, w = json.dumps(got[2], sort_keys=True, default=str), json.dumps(want[2], sort_keys=True, default=str)
-    i = next((k for k in range(min(len(g), len(w))) if g[k] != w[k]), min(len(g), len(w)))
+    g = json.dumps(got[2], sort_keys=True, default=str)
+    w = json.dumps(want[2], sort_keys=True, default=str)
+    n = min(len(g), len(w))
+    i = next((k for k in range(n) if g[k] != w[k]), n)
     return "body differs at %d: got ...%s..., want ...%s..." % (i, g[max(0, i - 80):i + 80],
                                                                  w[max(0, i - 80):i + 80])
 
@@ -714,22 +719,22 @@ def samples(w):
           lambda _: Req("POST", "/api/v1/designs/%s/candidates" % D,
                         {"motor": "thigh-joint", "a": "foot", "b": "crank", "count": 3,
                          "seed": 1}, editor()),
-          write=True, rate_limited=True),
+          write=True, rate_limited=True, limit=200),
         S("candidates (all pairs, 2 threads)", "POST",
           "/api/v1/designs/{design}/candidates",
           lambda _: Req("POST", "/api/v1/designs/%s/candidates" % D,
                         {"motor": "thigh-joint", "count": 3, "seed": 1}, editor()),
-          write=True, rate_limited=True, limit=60, nsamples=20),
+          write=True, rate_limited=True, limit=40, nsamples=20),
         S("commit candidate", "POST", "/api/v1/designs/{design}/steps",
           lambda _: Req("POST", "/api/v1/designs/%s/steps" % DC,
                         {"version": w.version(DC), "candidate": w.pick}, own),
           write=True, restore=back_to(DC, w.design_c["step"]), probe=design_probe(DC),
-          ids=True),
+          ids=True, limit=200),
         S("shape", "POST", "/api/v1/designs/{design}/shape",
           lambda _: Req("POST", "/api/v1/designs/%s/shape" % L,
                         {"version": w.version(L), "tension": 1}, own),
           write=True, restore=back_to(L, w.linked["step"]), probe=design_probe(L),
-          ids=True),
+          ids=True, limit=200),
         S("design from bvh", "POST", "/api/v1/projects/{project}/designs/bvh",
           lambda _: Req("POST", "/api/v1/projects/%s/designs/bvh" % P2,
                         {"name": "jacks", "bvh": bvh,
