@@ -1911,7 +1911,10 @@ def abandoned_clients_cost_nothing():
         fds1, threads1, rss1 = proc_usage(d.proc.pid)
         eq(fds1, fds0, "open descriptors after 340 abandoned clients")
         eq(threads1, threads0, "threads after 340 abandoned clients")
-        check(rss1 - rss0 < 4096, "RSS grew by %d KiB" % (rss1 - rss0))
+        # Under AddressSanitizer freed memory waits in its quarantine (up to 256 MiB), so
+        # RSS says nothing there; LeakSanitizer checks for leaks at exit instead.
+        if "libasan" not in open("/proc/%d/maps" % d.proc.pid).read():
+            check(rss1 - rss0 < 4096, "RSS grew by %d KiB" % (rss1 - rss0))
     finally:
         eq(d.stop(), 0, "stop after abandoned clients")
 
