@@ -39,8 +39,6 @@ import http.client
 import json
 import os
 import random
-import re
-import select
 import shutil
 import signal
 import sqlite3
@@ -48,6 +46,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from listening import listening_line
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 BUILD = os.environ.get("BUILD", "build")
@@ -88,21 +87,11 @@ class Daemon:
                  os.path.join(ROOT, "web"), "--migrations", os.path.join(ROOT, "migrations"),
                  "--workers", "1", "--threads", "2"],
                 stdout=subprocess.PIPE, stderr=log, env=env)
-        line = b""
-        deadline = time.time() + 30
-        while not line.endswith(b"\n") and time.time() < deadline:
-            r, _, _ = select.select([self.proc.stdout], [], [], 0.2)
-            if r:
-                ch = self.proc.stdout.read1(256)
-                if not ch:
-                    break
-                line += ch
-        m = re.search(rb":(\d+)\n$", line)
-        if not m:
+        self.port, line = listening_line(self.proc, 30)
+        if self.port is None:
             if self.proc.poll() is not None or self.wait(5) is not None:
                 return None
             raise Failure("daemon did not start: %r" % line)
-        self.port = int(m.group(1))
         return self.port
 
     def wait(self, timeout):

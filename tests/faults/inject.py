@@ -65,7 +65,6 @@ import json
 import os
 import random
 import re
-import select
 import shutil
 import signal
 import socket
@@ -74,6 +73,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from listening import listening_line
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 BUILD = os.environ.get("INJECT_BUILD", "build-inject")
@@ -114,22 +114,10 @@ class Daemon:
              "--migrations", os.path.join(ROOT, "migrations"), "--threads", "1",
              "--workers", "1", "--log-level", "error"],
             stdout=subprocess.PIPE, stderr=self.errf, env=env)
-        line = b""
-        deadline = time.time() + 60
-        while not line.endswith(b"\n") and time.time() < deadline:
-            r, _, _ = select.select([self.proc.stdout], [], [], 0.2)
-            if r:
-                ch = self.proc.stdout.read1(256)
-                if not ch:
-                    break
-                line += ch
-            elif self.proc.poll() is not None:
-                break
-        m = re.search(rb":(\d+)\n$", line)
-        if not m:
+        self.port, line = listening_line(self.proc, 60)
+        if self.port is None:
             raise RuntimeError("daemon did not start: %r; stderr: %s"
                                % (line, self.stderr()[-3000:]))
-        self.port = int(m.group(1))
 
     def alive(self):
         return self.proc is not None and self.proc.poll() is None

@@ -16,8 +16,6 @@ import argparse
 import json
 import os
 import random
-import re
-import select
 import shutil
 import signal
 import sqlite3
@@ -28,6 +26,7 @@ import threading
 import time
 import urllib.error
 import urllib.request
+from listening import listening_line
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 BUILD = os.environ.get("BUILD", "build")
@@ -50,19 +49,9 @@ class Daemon:
             [DAEMON, "--port", "0", "--db", self.db, "--web", os.path.join(ROOT, "web"),
              "--migrations", os.path.join(ROOT, "migrations"), "--workers", "1"],
             stdout=subprocess.PIPE, stderr=log)
-        line = b""
-        deadline = time.time() + 20
-        while not line.endswith(b"\n") and time.time() < deadline:
-            r, _, _ = select.select([self.proc.stdout], [], [], 0.2)
-            if r:
-                ch = self.proc.stdout.read1(256)
-                if not ch:
-                    break
-                line += ch
-        m = re.search(rb":(\d+)\n$", line)
-        if not m:
+        self.port, line = listening_line(self.proc, 20)
+        if self.port is None:
             raise RuntimeError("daemon did not start: %r" % line)
-        self.port = int(m.group(1))
 
     def kill9(self):
         self.proc.send_signal(signal.SIGKILL)
