@@ -67,6 +67,11 @@ enum lk_sim_flags {
 struct lk_sim_options {
     int samples;   /* 0: the assembly's own */
     unsigned flags; /* enum lk_sim_flags */
+    /* NULL, or the pose at t = 0 to start from (n_comps x 3 world states, from
+     * lk_solver_assemble()): the cycle starts on its branch, by plain Newton from it,
+     * instead of by the damped Newton from the assembly's stored states that may settle
+     * on any branch. */
+    const double *start;
 };
 
 struct lk_solver;
@@ -90,6 +95,30 @@ void lk_solver_free(struct lk_solver *s);
  */
 int lk_solver_simulate(struct lk_solver *s, const struct lk_sim_options *opt,
                        struct lk_motion *out, struct lk_error *err);
+
+/*
+ * The pose at t = 0 that lk_solver_simulate() starts from when given none: the
+ * assembly's stored states brought onto the constraints by damped Newton (which may
+ * settle on any branch near them). Writes n_comps x 3 world states. Returns 0,
+ * LK_ENOCONVERGE, LK_ESINGULAR or LK_ENOMEM, with `err`.
+ */
+int lk_solver_pose(struct lk_solver *s, double *states, struct lk_error *err);
+
+/*
+ * The pose at t = 0 of the solver's assembly on the branch of a known pose of an assembly
+ * of the same structure. `from` (same components, pins, motors, in the same order) is
+ * assembled in `from_states` (n_comps x 3 world states at t = 0, on its constraints); the
+ * pins' local points and the fixed components' poses are carried continuously from
+ * `from`'s values to the solver's assembly's, the pose following by a predictor-corrector
+ * with step halving. Writes the pose to `states` (n_comps x 3 world). Returns 0,
+ * LK_EBRANCH when the path passes a singular pose (the sign of det J changes, or the
+ * pose jumps: the end pose would be on another branch), LK_ELOCK when the pose cannot
+ * follow (the mechanism cannot be assembled on the way), LK_EINVAL when `from` differs
+ * in structure or `from_states` is not on its constraints, LK_ENOMEM. Detail in `err`
+ * (item: -1).
+ */
+int lk_solver_assemble(struct lk_solver *s, const struct lk_assembly *from,
+                       const double *from_states, double *states, struct lk_error *err);
 
 /* lk_solver_new(), lk_solver_simulate(), lk_solver_free() in one call. */
 int lk_simulate(const struct lk_assembly *a, const struct lk_sim_options *opt,

@@ -705,16 +705,27 @@ int lk_solver_simulate(struct lk_solver *S, const struct lk_sim_options *opt,
     load_parameters(S);
     lk__lin_reset(S->lin); /* the same answer whatever this solver did before */
     mo->characteristic_length = S->L;
+    const double *st0 = opt && opt->start ? opt->start : NULL;
     for (int i = 0; i < S->n; i++) {
-        S->s[3 * i] = a->comps[i].state[0];
-        S->s[3 * i + 1] = a->comps[i].state[1] / S->L;
-        S->s[3 * i + 2] = a->comps[i].state[2] / S->L;
+        const double *w = st0 ? st0 + 3 * i : a->comps[i].state;
+        S->s[3 * i] = w[0];
+        S->s[3 * i + 1] = w[1] / S->L;
+        S->s[3 * i + 2] = w[2] / S->L;
     }
     for (int i = 0; i < S->m; i++)
         S->v[i] = 1.0;
     S->nomem = 0;
+    S->factored = 0;
     double res = 0;
-    int rc = newton(S, 0.0, 1, &mo->newton_iterations, &res);
+    /* From a given pose plain Newton only polishes: it cannot wander to another branch. */
+    int rc = newton(S, 0.0, st0 == NULL, &mo->newton_iterations, &res);
+    if (rc && st0 && !S->nomem) {
+        lk_motion_release(mo);
+        return lk_error_set(err, LK_ENOCONVERGE, 0, NULL,
+                            "the start pose is not on the constraints at t = 0 (residual "
+                            "%.3g after Newton)",
+                            res);
+    }
     if (rc) {
         lk_motion_release(mo);
         if (S->nomem)
@@ -818,6 +829,213 @@ int lk_simulate(const struct lk_assembly *a, const struct lk_sim_options *opt,
         return err ? err->code : LK_EINVAL;
     int rc = lk_solver_simulate(S, opt, out, err);
     lk_solver_free(S);
+    return rc;
+}
+
+/* ---------------------------------------------------------------- assembly on a branch */
+
+int lk_solver_pose(struct lk_solver *S, double *states, struct lk_error *err)
+{
+    const struct lk_assembly *a = S->a;
+    lk_error_clear(err);
+    load_parameters(S);
+    lk__lin_reset(S->lin);
+    S->factored = 0;
+    S->nomem = 0;
+    for (int i = 0; i < S->n; i++) {
+        S->s[3 * i] = a->comps[i].state[0];
+        S->s[3 * i + 1] = a->comps[i].state[1] / S->L;
+        S->s[3 * i + 2] = a->comps[i].state[2] / S->L;
+    }
+    int iters = 0;
+    double res = 0;
+    int rc = newton(S, 0.0, 1, &iters, &res);
+    S->factored = 0;
+    if (S->nomem)
+        return lk_error_set(err, LK_ENOMEM, -1, NULL, "out of memory");
+    if (rc == LK_ESINGULAR)
+        return lk_error_set(err, LK_ESINGULAR, 0, NULL,
+                            "the constraint Jacobian is singular at t = 0: some part is "
+                            "under- or over-constrained");
+    if (rc)
+        return lk_error_set(err, LK_ENOCONVERGE, 0, NULL,
+                            "the assembly cannot be put together at t = 0 (residual %.3g "
+                            "after Newton)",
+                            res);
+    for (int i = 0; i < S->n; i++) {
+        states[3 * i] = S->s[3 * i];
+        states[3 * i + 1] = S->s[3 * i + 1] * S->L;
+        states[3 * i + 2] = S->s[3 * i + 2] * S->L;
+    }
+    return 0;
+}
+
+/* Whether `b` has `a`'s structure: the same counts and references, in the same order. */
+static int same_structure(const struct lk_assembly *a, const struct lk_assembly *b)
+{
+    if (a->n_comps != b->n_comps || a->n_pins != b->n_pins || a->n_motors != b->n_motors)
+        return 0;
+    for (int i = 0; i < a->n_comps; i++)
+        if (a->comps[i].fixed != b->comps[i].fixed)
+            return 0;
+    for (int k = 0; k < a->n_pins; k++)
+        if (a->pins[k].a != b->pins[k].a || a->pins[k].b != b->pins[k].b)
+            return 0;
+    for (int k = 0; k < a->n_motors; k++)
+        if (a->motors[k].pin != b->motors[k].pin || a->motors[k].kind != b->motors[k].kind)
+            return 0;
+    return 1;
+}
+
+/*
+ * Parameters at lambda between the start values (q0, f0) and the end values (q1, f1),
+ * all normalised, into S->qn and S->fix0.
+ */
+static void blend_parameters(struct lk_solver *S, const double *q0, const double *q1,
+                             const double *f0, const double *f1, double lambda)
+{
+    for (int k = 0; k < 4 * S->a->n_pins; k++)
+        S->qn[k] = q0[k] + lambda * (q1[k] - q0[k]);
+    for (int k = 0; k < 3 * S->n_fixed; k++)
+        S->fix0[k] = f0[k] + lambda * (f1[k] - f0[k]);
+}
+
+/* Pose tangent ds/dlambda at the factored pose: J ds = -dC/dlambda. */
+static void parameter_tangent(struct lk_solver *S, const double *q0, const double *q1,
+                              const double *f0, const double *f1)
+{
+    const struct lk_assembly *a = S->a;
+    double *d = S->tan;
+    memset(d, 0, (size_t)S->m * sizeof *d);
+    for (int k = 0; k < a->n_pins; k++) {
+        const struct lk_pin *p = &a->pins[k];
+        const double *dq0 = q0 + 4 * k, *dq1 = q1 + 4 * k;
+        double ua = dq1[0] - dq0[0], va = dq1[1] - dq0[1];
+        double ub = dq1[2] - dq0[2], vb = dq1[3] - dq0[3];
+        double aa = S->s[3 * p->a], ab = S->s[3 * p->b];
+        double ca = cos(aa), sa = sin(aa), cb = cos(ab), sb = sin(ab);
+        d[2 * k] = -((ca * ua - sa * va) - (cb * ub - sb * vb));
+        d[2 * k + 1] = -((sa * ua + ca * va) - (sb * ub + cb * vb));
+    }
+    int row = 2 * a->n_pins + a->n_motors;
+    for (int k = 0; k < 3 * S->n_fixed; k++)
+        d[row + k] = f1[k] - f0[k];
+    lk__lin_solve(S->lin, d, 0);
+}
+
+int lk_solver_assemble(struct lk_solver *S, const struct lk_assembly *from,
+                       const double *from_states, double *states, struct lk_error *err)
+{
+    const struct lk_assembly *a = S->a;
+    int m = S->m, np4 = 4 * a->n_pins, nf3 = 3 * S->n_fixed, rc = 0;
+    lk_error_clear(err);
+    if (!same_structure(a, from))
+        return lk_error_set(err, LK_EINVAL, -1, NULL,
+                            "the reference assembly has another structure");
+    double *buf = malloc(((size_t)2 * np4 + 2 * nf3 + 1) * sizeof *buf);
+    if (!buf)
+        return lk_error_set(err, LK_ENOMEM, -1, NULL, "out of memory");
+    double *q0 = buf, *q1 = buf + np4, *f0 = q1 + np4, *f1 = f0 + nf3;
+    load_parameters(S); /* the end values, in units of the end assembly's L */
+    memcpy(q1, S->qn, (size_t)np4 * sizeof *q1);
+    memcpy(f1, S->fix0, (size_t)nf3 * sizeof *f1);
+    double inv = 1.0 / S->L;
+    for (int k = 0; k < a->n_pins; k++) {
+        q0[4 * k + 0] = from->pins[k].qa[0] * inv;
+        q0[4 * k + 1] = from->pins[k].qa[1] * inv;
+        q0[4 * k + 2] = from->pins[k].qb[0] * inv;
+        q0[4 * k + 3] = from->pins[k].qb[1] * inv;
+    }
+    for (int k = 0; k < S->n_fixed; k++) {
+        const double *st = from->comps[S->fixed[k]].state;
+        f0[3 * k + 0] = st[0];
+        f0[3 * k + 1] = st[1] * inv;
+        f0[3 * k + 2] = st[2] * inv;
+    }
+    for (int i = 0; i < S->n; i++) {
+        S->s[3 * i] = from_states[3 * i];
+        S->s[3 * i + 1] = from_states[3 * i + 1] * inv;
+        S->s[3 * i + 2] = from_states[3 * i + 2] * inv;
+    }
+    lk__lin_reset(S->lin);
+    S->factored = 0;
+    S->nomem = 0;
+    blend_parameters(S, q0, q1, f0, f1, 0.0);
+    int iters = 0;
+    double res;
+    /* The reference pose must already be assembled: Newton only polishes it. */
+    if (residual(S, S->s, 0.0, S->c) > 1e-6 || newton(S, 0.0, 0, &iters, &res) != 0) {
+        rc = S->nomem ? lk_error_set(err, LK_ENOMEM, -1, NULL, "out of memory")
+                      : lk_error_set(err, LK_EINVAL, -1, NULL,
+                                     "the reference pose is not on its constraints");
+        goto out;
+    }
+    int sign = lk__lin_det_sign(S->lin), failure = 0;
+    double lam = 0, h = 1, hmin = 1.0 / (1 << MAX_HALVINGS);
+    while (lam < 1 - 1e-15) {
+        if (lam + h > 1)
+            h = 1 - lam;
+        memcpy(S->s_prev, S->s, (size_t)m * sizeof *S->s);
+        parameter_tangent(S, q0, q1, f0, f1); /* factors are J at s_prev */
+        for (int i = 0; i < m; i++)
+            S->s[i] = S->s_prev[i] + h * S->tan[i];
+        memcpy(S->s_pred, S->s, (size_t)m * sizeof *S->s);
+        blend_parameters(S, q0, q1, f0, f1, lam + h);
+        S->factored = 0; /* the factors are those of the old parameters */
+        int ok = newton(S, 0.0, 0, &iters, &res) == 0, why = LK_ELOCK;
+        if (ok) {
+            double pred = 0, corr = 0, move = 0;
+            for (int i = 0; i < m; i++) {
+                pred = fmax(pred, fabs(S->s_pred[i] - S->s_prev[i]));
+                corr = fmax(corr, fabs(S->s[i] - S->s_pred[i]));
+                move = fmax(move, fabs(S->s[i] - S->s_prev[i]));
+            }
+            if (!(corr <= JUMP_RATIO * pred + JUMP_ABS && move <= MAX_MOVE) ||
+                lk__lin_det_sign(S->lin) != sign) {
+                ok = 0;
+                why = LK_EBRANCH;
+            }
+        }
+        if (ok) {
+            lam += h;
+            h = fmin(2 * h, 1.0);
+            continue;
+        }
+        memcpy(S->s, S->s_prev, (size_t)m * sizeof *S->s);
+        blend_parameters(S, q0, q1, f0, f1, lam);
+        if (S->nomem || h <= hmin) {
+            failure = S->nomem ? LK_ENOMEM : why;
+            break;
+        }
+        h *= 0.5;
+        if (factor_at(S, S->s) != 0) {
+            failure = S->nomem ? LK_ENOMEM : LK_ELOCK;
+            break;
+        }
+    }
+    if (failure == LK_ENOMEM)
+        rc = lk_error_set(err, LK_ENOMEM, -1, NULL, "out of memory");
+    else if (failure == LK_EBRANCH)
+        rc = lk_error_set(err, LK_EBRANCH, -1, NULL,
+                          "moving the pins from the reference passes a singular pose at "
+                          "t = 0 (%.0f%% of the way): the new pose would be on another "
+                          "assembly branch",
+                          100 * lam);
+    else if (failure)
+        rc = lk_error_set(err, LK_ELOCK, -1, NULL,
+                          "the assembly cannot follow the pins from the reference at t = 0 "
+                          "(%.0f%% of the way): it cannot be put together there",
+                          100 * lam);
+    else
+        for (int i = 0; i < S->n; i++) {
+            states[3 * i] = S->s[3 * i];
+            states[3 * i + 1] = S->s[3 * i + 1] * S->L;
+            states[3 * i + 2] = S->s[3 * i + 2] * S->L;
+        }
+out:
+    load_parameters(S);
+    S->factored = 0;
+    free(buf);
     return rc;
 }
 

@@ -387,7 +387,7 @@ int http_h_design_motion(struct http_request *rq)
     store_step_release(&s);
     if (rc != 0)
         return http_internal(rq, "stored assembly unreadable");
-    struct lk_sim_options opt = {0, 0};
+    struct lk_sim_options opt = {.samples = 0};
     struct lk_motion m;
     memset(&m, 0, sizeof m);
     rc = lk_simulate(&a, &opt, &m, &err);

@@ -102,7 +102,7 @@ int http_h_design_shape(struct http_request *rq)
                                   "no component has two or more pins outside an outline");
         goto out;
     }
-    struct lk_sim_options so = {0, LK_SIM_NO_SIGMA};
+    struct lk_sim_options so = {.flags = LK_SIM_NO_SIGMA};
     rc = lk_simulate(&a, &so, &m, &err);
     if (rc == LK_ENOMEM) {
         status = http_internal(rq, "simulate");

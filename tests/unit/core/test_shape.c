@@ -55,7 +55,7 @@ TEST(shape_beats_straight_and_random)
         ASSERT_EQ(load_design(DESIGNS[d], &a), 0);
         struct lk_motion m;
         struct lk_error err;
-        struct lk_sim_options so = {0, LK_SIM_NO_SIGMA};
+        struct lk_sim_options so = {.flags = LK_SIM_NO_SIGMA};
         ASSERT_EQ(lk_simulate(&a, &so, &m, &err), 0);
         ASSERT(m.valid);
         struct lk_shape s;
