@@ -8,6 +8,7 @@
 
 #include "cli/cli.h"
 #include "lk/io.h"
+#include "lk/reach.h"
 #include "lk/solve.h"
 
 static int cmp_double(const void *a, const void *b)
@@ -116,7 +117,7 @@ CLI_COMMAND(simulate, "simulate", "run an assembly through one crank turn, write
  * sample count. Returns a CLI exit code; fills *m.
  */
 static int check_motion(struct lk_assembly *a, const char *target_file, struct lk_motion *m,
-                        double *rms, double *max, int *have_errors)
+                        double *rms, double *max, int *have_errors, double *reach, double *reach_rms)
 {
     struct lk_error err;
     struct lk_target own = {0};
@@ -156,8 +157,11 @@ static int check_motion(struct lk_assembly *a, const char *target_file, struct l
     if (!tg) {
         *rms = *max = 0; /* the file is its own target */
         *have_errors = m->solved == m->samples;
+        *reach = *reach_rms = 0;
     } else if (lk_marker_errors(a, m, tg, rms, max) == 0) {
         *have_errors = 1;
+        if (lk_reach(a, m, tg, reach, reach_rms) != 0)
+            *reach = *reach_rms = NAN;
     }
     lk_target_release(&own);
     return 0;
@@ -191,9 +195,9 @@ static int run_check(int argc, char **argv)
         return cli_fail_err("check", file, &err);
     }
     struct lk_motion m;
-    double rms = NAN, max = NAN;
+    double rms = NAN, max = NAN, reach = NAN, reach_rms = NAN;
     int have = 0;
-    int rc = check_motion(&a, target, &m, &rms, &max, &have);
+    int rc = check_motion(&a, target, &m, &rms, &max, &have, &reach, &reach_rms);
     if (rc) {
         lk_assembly_release(&a);
         return rc;
@@ -214,6 +218,8 @@ static int run_check(int argc, char **argv)
     json_object_set_new(o, "closure", num_or_null(m.closure));
     json_object_set_new(o, "marker_rms", have ? num_or_null(rms) : json_null());
     json_object_set_new(o, "marker_max", have ? num_or_null(max) : json_null());
+    json_object_set_new(o, "reach", have ? num_or_null(reach) : json_null());
+    json_object_set_new(o, "reach_rms", have ? num_or_null(reach_rms) : json_null());
     json_t *ev = json_array();
     for (int i = 0; i < m.n_events; i++) {
         json_t *e = json_object();
@@ -239,7 +245,8 @@ CLI_COMMAND(check, "check", "validate an assembly and summarise its motion in on
             "Read and validate the linkage-assembly FILE, simulate one cycle and print one\n"
             "JSON line: valid, components, pins, motors, dof_ok, sigma_min_min,\n"
             "sigma_min_median, closure, marker_rms, marker_max (marker distances to the\n"
-            "target divided by its characteristic length), and the events.\n\n"
+            "target divided by its characteristic length), reach and reach_rms (how far\n"
+            "the pins stray from the input skeleton, FORMAT.md), and the events.\n\n"
             "  --target INPUT   compare with the motion of the assembly INPUT (default:\n"
             "                   the file's own `target`, else its own motion)\n\n"
             "Exit: 0 valid, 1 simulates but invalid, 2 malformed input (message on stderr).\n",
