@@ -20,11 +20,16 @@
 #include "lk/solve.h"
 
 struct lk_search_options {
-    int starts;         /* Newton starts per pair (default 24) */
-    uint64_t seed;      /* starting points derive from (seed, a, b, start) */
-    int max_per_pair;   /* distinct minima kept per pair, best first (default 14) */
+    int starts;         /* Newton starts per pair, a space-filling set (default 64) */
+    uint64_t seed;      /* the set's random shift derives from (seed, a, b) */
+    int max_per_pair;   /* distinct minima kept per pair, exact links first (default 32) */
     double area_weight; /* weight of Eq. 4 against the normalised Eq. 3 (default 1e-3) */
+    double max_reach;   /* reach limit (lk/reach.h, units of L0): candidates beyond it
+                           rank after the others, with the reason (default 1; <= 0: none) */
 };
+
+/* Most distinct minima one pair can yield (max_per_pair is capped to it). */
+#define LK_SEARCH_MAX_MINIMA 64
 
 /* A local minimum of the candidate objective for one pair. */
 struct lk_minimum {
@@ -32,6 +37,7 @@ struct lk_minimum {
     double qa[2], qb[2]; /* local points, file units */
     double length;       /* sqrt(l_ab), Eq. 2, file units */
     double variance;     /* delta_ab / l_ab^2: relative variance of the squared distance */
+    int exact;           /* variance zero to rounding: the motion has this rigid link */
     double objective;    /* the minimised value (normalised units) */
     int iterations;
 };
@@ -44,7 +50,9 @@ struct lk_candidate {
     double marker_rms, marker_max; /* against the target, divided by L0 */
     double state_rms;              /* RMS of angle and (position / L0) state errors */
     double sigma_min_min;
-    char reason[160]; /* why it is not valid */
+    double reach, reach_rms;       /* units of L0 (lk/reach.h) */
+    int within_reach;              /* reach <= the search's max_reach */
+    char reason[160]; /* why it is not valid, or why it ranks last (beyond reach) */
     struct lk_assembly assembly; /* motor removed, link added, target carried over */
     struct lk_motion motion;
 };
@@ -72,24 +80,29 @@ int lk_search_pair_ok(const struct lk_search *s, int a, int b, char *why, size_t
 int lk_search_pairs(const struct lk_search *s, int *pairs, int max);
 
 /*
- * Distinct local minima for pair (a, b), best objective first, trivial ones (an
- * existing link, a zero-length link) and ones far outside the character dropped.
- * Returns the count written to `out` (at most `max`), or a negative code.
+ * Distinct local minima for pair (a, b): Newton from a space-filling set of starts (a
+ * shifted Halton sequence over the region within reach of each component), each
+ * minimum polished on the variance alone, duplicates merged; exact links (zero
+ * variance) first, then by objective. Trivial ones (an existing link, a zero-length
+ * link) and ones far outside the character are dropped. Returns the count written to
+ * `out` (at most `max` and the options' max_per_pair), or a negative code.
  */
 int lk_search_minima(const struct lk_search *s, int a, int b,
                      const struct lk_search_options *opt, struct lk_minimum *out, int max);
 
 /*
- * Build the modified assembly for minimum `m` and simulate it. Fills `out` (caller
- * releases with lk_candidate_release()) even when the candidate is not valid; returns 0
- * or LK_ENOMEM.
+ * Build the modified assembly for minimum `m` and simulate it; measure its motion
+ * error, sigma_min and reach against the search's target (`opt` may be NULL: defaults,
+ * for the reach limit). Fills `out` (caller releases with lk_candidate_release()) even
+ * when the candidate is not valid; returns 0 or LK_ENOMEM.
  */
-int lk_search_validate(const struct lk_search *s, const struct lk_minimum *m,
-                       struct lk_candidate *out);
+int lk_search_validate(const struct lk_search *s, const struct lk_search_options *opt,
+                       const struct lk_minimum *m, struct lk_candidate *out);
 
 void lk_candidate_release(struct lk_candidate *c);
 
-/* Ranking: valid first, then marker_rms, state_rms, larger sigma_min_min; qsort order. */
+/* Ranking: valid first, then within reach, then marker_rms, state_rms, larger
+ * sigma_min_min; qsort order. */
 int lk_candidate_compare(const void *x, const void *y);
 
 /* Default options filled in. */

@@ -28,6 +28,7 @@
 #include <lapacke.h>
 
 #include "core/internal.h"
+#include "lk/reach.h"
 #include "lk/search.h"
 
 struct lk_search {
@@ -40,17 +41,18 @@ struct lk_search {
     double *traj;   /* N x n x 4: cos, sin, x / L, y / L */
     double *xm;     /* N x 2: motor pin (a side), normalised */
     double *twist;  /* n x 3: (omega, u_x, u_y) response to the motor, normalised */
-    double cx, cy;  /* pin centroid at t = 0, normalised */
+    struct lk_skeleton skeleton; /* of the input, for "far outside the character" */
 };
 
 /* ---------------------------------------------------------------- set-up */
 
 void lk_search_defaults(struct lk_search_options *opt)
 {
-    opt->starts = 24;
+    opt->starts = 64;
     opt->seed = 1;
-    opt->max_per_pair = 14;
+    opt->max_per_pair = 32;
     opt->area_weight = 1e-3;
+    opt->max_reach = 1.0;
 }
 
 void lk_search_free(struct lk_search *s)
@@ -59,6 +61,7 @@ void lk_search_free(struct lk_search *s)
         return;
     lk_motion_release(&s->motion);
     lk_target_release(&s->target);
+    lk_skeleton_release(&s->skeleton);
     free(s->traj);
     free(s->xm);
     free(s->twist);
@@ -175,12 +178,8 @@ struct lk_search *lk_search_new(const struct lk_assembly *a, int motor, struct l
         s->xm[2 * j] = w[0] / s->L;
         s->xm[2 * j + 1] = w[1] / s->L;
     }
-    for (int k = 0; k < a->n_pins; k++) {
-        double w[2];
-        lk_world_point(s->motion.states + 3 * a->pins[k].a, a->pins[k].qa, w);
-        s->cx += w[0] / s->L / a->n_pins;
-        s->cy += w[1] / s->L / a->n_pins;
-    }
+    if (lk_skeleton_init(&s->skeleton, a, &s->target) == LK_ENOMEM)
+        goto nomem;
     if ((rc = motor_twists(s))) {
         lk_error_set(err, rc, -1, NULL,
                      rc == LK_ENOMEM ? "out of memory"
@@ -406,10 +405,42 @@ static void chol4_solve(const double *L, double *x)
  * Newton with a modified Hessian (H + tau I, tau raised until Cholesky succeeds) and an
  * Armijo backtracking line search. Returns the final objective; q is updated.
  */
-static double minimise(const struct lk_search *s, int a, int b, double q[4], double mu,
-                       int max_iter, int *iters, double *gnorm)
+/*
+ * Penalty for leaving the region of the starts (box: lo_u, lo_v, hi_u, hi_v of a, then
+ * of b): quadratic outside, zero inside, added to f, g and H. The area term grows without
+ * bound as pins run away along a valley of small variance; the region keeps the search
+ * where a link could be built (within reach).
+ */
+#define BOX_WEIGHT 1.0
+static double box_penalty(const double *box, const double q[4], double *g, double *H)
 {
-    double g[4], H[16], f = objective(s, a, b, q, mu, g, H, NULL, NULL);
+    double f = 0;
+    for (int k = 0; box && k < 4; k++) {
+        const double *bx = box + (k < 2 ? 0 : 4);
+        double lo = bx[k % 2], hi = bx[2 + k % 2];
+        double out = q[k] < lo ? q[k] - lo : q[k] > hi ? q[k] - hi : 0;
+        if (out == 0)
+            continue;
+        f += BOX_WEIGHT * out * out;
+        if (g)
+            g[k] += 2 * BOX_WEIGHT * out;
+        if (H)
+            H[5 * k] += 2 * BOX_WEIGHT;
+    }
+    return f;
+}
+
+static double penalised(const struct lk_search *s, int a, int b, const double q[4], double mu,
+                        const double *box, double *g, double *H)
+{
+    double f = objective(s, a, b, q, mu, g, H, NULL, NULL);
+    return f + box_penalty(box, q, g, H);
+}
+
+static double minimise(const struct lk_search *s, int a, int b, double q[4], double mu,
+                       const double *box, int max_iter, int *iters, double *gnorm)
+{
+    double g[4], H[16], f = penalised(s, a, b, q, mu, box, g, H);
     int it = 0;
     *gnorm = INFINITY;
     for (; it < max_iter && isfinite(f); it++) {
@@ -444,7 +475,7 @@ static double minimise(const struct lk_search *s, int a, int b, double q[4], dou
         for (int ls = 0; ls < 40; ls++) {
             for (int k = 0; k < 4; k++)
                 qn[k] = q[k] + step * p[k];
-            fn = objective(s, a, b, qn, mu, NULL, NULL, NULL, NULL);
+            fn = penalised(s, a, b, qn, mu, box, NULL, NULL);
             if (fn <= f + 1e-4 * step * slope)
                 break;
             step *= 0.5;
@@ -456,12 +487,90 @@ static double minimise(const struct lk_search *s, int a, int b, double q[4], dou
         double moved = step * pn;
         memcpy(q, qn, sizeof qn);
         double fold = f;
-        f = objective(s, a, b, q, mu, g, H, NULL, NULL);
+        f = penalised(s, a, b, q, mu, box, g, H);
         if (moved < 1e-14 || fabs(fold - f) <= 1e-16 * fmax(1.0, fabs(f)))
             break;
     }
     *iters += it;
     return f;
+}
+
+/*
+ * The residuals r_j = g_j - mean(g) of the squared distances over the samples (the
+ * variance is their mean square) at q: J^T J and J^T r of their Jacobian into JJ
+ * (4 x 4) and Jr (both optional), and the relative variance as the result.
+ */
+static double residual_system(const struct lk_search *s, int a, int b, const double q[4],
+                              double *JJ, double *Jr)
+{
+    int n = s->a->n_comps, N = s->N;
+    double sg = 0, sgg = 0, G[4] = {0}, sgG[4] = {0}, GG[16] = {0};
+    for (int j = 0; j < N; j++) {
+        const double *ta = s->traj + ((size_t)j * n + a) * 4;
+        const double *tb = s->traj + ((size_t)j * n + b) * 4;
+        double ca = ta[0], sa = ta[1], cb = tb[0], sb = tb[1];
+        double dx = ca * q[0] - sa * q[1] + ta[2] - (cb * q[2] - sb * q[3] + tb[2]);
+        double dy = sa * q[0] + ca * q[1] + ta[3] - (sb * q[2] + cb * q[3] + tb[3]);
+        double gj = dx * dx + dy * dy;
+        sg += gj;
+        sgg += gj * gj;
+        if (!JJ)
+            continue;
+        double gr[4] = {2 * (ca * dx + sa * dy), 2 * (-sa * dx + ca * dy),
+                        2 * (-cb * dx - sb * dy), 2 * (sb * dx - cb * dy)};
+        for (int k = 0; k < 4; k++) {
+            G[k] += gr[k];
+            sgG[k] += gj * gr[k];
+            for (int l = 0; l < 4; l++)
+                GG[4 * k + l] += gr[k] * gr[l];
+        }
+    }
+    double mean = sg / N, delta = fmax(sgg / N - mean * mean, 0);
+    if (JJ)
+        for (int k = 0; k < 4; k++) {
+            Jr[k] = sgG[k] - mean * G[k];
+            for (int l = 0; l < 4; l++)
+                JJ[4 * k + l] = GG[4 * k + l] - G[k] * G[l] / N;
+        }
+    return mean > 0 ? delta / (mean * mean) : INFINITY;
+}
+
+/*
+ * Levenberg-Marquardt on those residuals: for a pair with an exact link (zero residual)
+ * it converges quadratically even where the variance has a long, nearly flat valley
+ * around the link, along which Newton on the variance crawls. Returns the relative
+ * variance reached; q is moved only by steps that lowered it.
+ */
+static double polish_exact(const struct lk_search *s, int a, int b, double q[4], int max_iter)
+{
+    double JJ[16], Jr[4], lambda = 1e-3;
+    double var = residual_system(s, a, b, q, JJ, Jr);
+    for (int it = 0; it < max_iter && var > 1e-26; it++) {
+        double A[16], p[4], qn[4];
+        memcpy(A, JJ, sizeof A);
+        for (int k = 0; k < 4; k++) {
+            A[5 * k] += lambda * fmax(JJ[5 * k], 1e-30);
+            p[k] = -Jr[k];
+        }
+        if (chol4(A) != 0) {
+            lambda *= 10;
+            continue;
+        }
+        chol4_solve(A, p);
+        double pn = sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2] + p[3] * p[3]);
+        double scale = pn > 0.25 ? 0.25 / pn : 1.0;
+        for (int k = 0; k < 4; k++)
+            qn[k] = q[k] + scale * p[k];
+        double vn = residual_system(s, a, b, qn, NULL, NULL);
+        if (vn < var) {
+            memcpy(q, qn, sizeof qn);
+            var = residual_system(s, a, b, q, JJ, Jr);
+            lambda = fmax(lambda * 0.3, 1e-15);
+        } else if ((lambda *= 10) > 1e10) {
+            break;
+        }
+    }
+    return var;
 }
 
 /* ---------------------------------------------------------------- starts */
@@ -479,9 +588,20 @@ static double uniform(uint64_t *x)
     return (double)(splitmix(x) >> 11) * (1.0 / 9007199254740992.0);
 }
 
-/* Local bounding box (normalised) of everything drawn or pinned on component c,
- * grown by 0.6 L. */
-static void local_box(const struct lk_search *s, int c, double box[4])
+/* Radical inverse of k in base b: the k-th Halton coordinate. */
+static double halton(unsigned k, unsigned b)
+{
+    double f = 1, r = 0;
+    for (; k; k /= b) {
+        f /= b;
+        r += f * (k % b);
+    }
+    return r;
+}
+
+/* Local bounding box (normalised) of everything drawn or pinned on component c, grown by
+ * `grow` (normalised): where a pin within reach of the component can be. */
+static void local_box(const struct lk_search *s, int c, double grow, double box[4])
 {
     const struct lk_assembly *a = s->a;
     double lo[2] = {0, 0}, hi[2] = {0, 0};
@@ -507,11 +627,16 @@ static void local_box(const struct lk_search *s, int c, double box[4])
         if (a->markers[k].component == c)
             GROW(a->markers[k].q[0], a->markers[k].q[1]);
 #undef GROW
-    box[0] = lo[0] / s->L - 0.6;
-    box[1] = lo[1] / s->L - 0.6;
-    box[2] = hi[0] / s->L + 0.6;
-    box[3] = hi[1] / s->L + 0.6;
+    box[0] = lo[0] / s->L - grow;
+    box[1] = lo[1] / s->L - grow;
+    box[2] = hi[0] / s->L + grow;
+    box[3] = hi[1] / s->L + grow;
 }
+
+/* Candidates this far from the character's skeleton (units of L0) are not kept at all. */
+#define FAR_REACH 3.0
+/* A point moving less than this (normalised) in a component's frame is fixed on it. */
+#define RIGID_TOL 1e-3
 
 /* Is the candidate a link the assembly already has, or too short, or far away? */
 static int trivial(const struct lk_search *s, int a, int b, const double q[4], double len)
@@ -543,22 +668,57 @@ static int trivial(const struct lk_search *s, int a, int b, const double q[4], d
         if (on_a && on_b)
             return 1;
     }
-    /* Far outside the character: more than 3 L from the pin centroid at t = 0. */
-    int n = as->n_comps;
+    /* Both points fixed on a third component over the whole motion (directly pinned
+     * or not): the link would duplicate that component. Or one point fixed on the
+     * other component (a pin they share): any link from it is rigid with that
+     * component. */
+    for (int c = 0; c < as->n_comps; c++) {
+        double spread = 0, first[2][2] = {{0, 0}, {0, 0}};
+        int only = c == a ? 1 : c == b ? 0 : -1; /* the one side to test, or both */
+        for (int j = 0; j < s->N && spread < RIGID_TOL; j++) {
+            const double *tc = s->traj + ((size_t)j * as->n_comps + c) * 4;
+            for (int side = 0; side < 2; side++) {
+                if (only >= 0 && side != only)
+                    continue;
+                const double *t = s->traj + ((size_t)j * as->n_comps + (side ? b : a)) * 4;
+                const double *qq = q + 2 * side;
+                double wx = t[0] * qq[0] - t[1] * qq[1] + t[2] - tc[2];
+                double wy = t[1] * qq[0] + t[0] * qq[1] + t[3] - tc[3];
+                double u = tc[0] * wx + tc[1] * wy, v = -tc[1] * wx + tc[0] * wy;
+                if (j == 0) {
+                    first[side][0] = u;
+                    first[side][1] = v;
+                }
+                spread = fmax(spread, fmax(fabs(u - first[side][0]), fabs(v - first[side][1])));
+            }
+        }
+        if (spread < RIGID_TOL)
+            return 1;
+    }
+    /* Far outside the character: more than FAR_REACH L0 from its skeleton at t = 0. */
     for (int side = 0; side < 2; side++) {
         int c = side ? b : a;
         const double *t = s->traj + (size_t)c * 4, *qq = q + 2 * side;
-        double x = t[0] * qq[0] - t[1] * qq[1] + t[2], y = t[1] * qq[0] + t[0] * qq[1] + t[3];
-        if (hypot(x - s->cx, y - s->cy) > 3.0)
+        double w[2] = {(t[0] * qq[0] - t[1] * qq[1] + t[2]) * s->L,
+                       (t[1] * qq[0] + t[0] * qq[1] + t[3]) * s->L};
+        if (s->skeleton.samples > 0 &&
+            lk_skeleton_distance(&s->skeleton, 0, w) > FAR_REACH * s->skeleton.L0)
             return 1;
     }
-    (void)n;
     return 0;
 }
+
+/* Exact to rounding: the relative variance of a rigid link's squared length. */
+#define EXACT_VARIANCE 1e-16
+/* Kept from the variance-alone pass: links whose motion error is far below anything a
+ * designer sees (a relative variance of 1e-12 is a length varying by one part in 10^6). */
+#define NEAR_EXACT_VARIANCE 1e-12
 
 static int cmp_minimum(const void *x, const void *y)
 {
     const struct lk_minimum *p = x, *q = y;
+    if (p->exact != q->exact)
+        return q->exact - p->exact;
     return (p->objective > q->objective) - (p->objective < q->objective);
 }
 
@@ -572,72 +732,97 @@ int lk_search_minima(const struct lk_search *s, int a, int b,
     }
     if (!lk_search_pair_ok(s, a, b, NULL, 0))
         return LK_EINVAL;
-    int starts = opt->starts > 0 ? opt->starts : 24;
-    struct lk_minimum *found = malloc((size_t)starts * sizeof *found);
+    int starts = opt->starts > 0 ? opt->starts : 64;
+    struct lk_minimum *found = malloc((size_t)starts * 2 * sizeof *found);
     if (!found)
         return LK_ENOMEM;
     int nf = 0;
-    double ba[4], bb[4];
-    local_box(s, a, ba);
-    local_box(s, b, bb);
+    /* Starts: a Halton set over the two local boxes, shifted (Cranley-Patterson) by the
+     * seed and the pair so that seeds give different but equally even sets. */
+    double grow = (opt->max_reach > 0 ? fmax(0.6, opt->max_reach) : 1.0) *
+                  s->target.characteristic_length / s->L;
+    double box[8], shift[4], *ba = box, *bb = box + 4;
+    local_box(s, a, grow, ba);
+    local_box(s, b, grow, bb);
+    uint64_t st = opt->seed * 0x100000001B3ull ^ ((uint64_t)a << 40) ^ ((uint64_t)b << 20);
+    for (int d = 0; d < 4; d++)
+        shift[d] = uniform(&st);
+    static const unsigned base[4] = {2, 3, 5, 7};
     for (int k = 0; k < starts; k++) {
-        uint64_t st = opt->seed * 0x100000001B3ull ^ ((uint64_t)a << 40) ^ ((uint64_t)b << 20) ^
-                      (uint64_t)k;
-        splitmix(&st);
-        double q[4];
-        q[0] = ba[0] + (ba[2] - ba[0]) * uniform(&st);
-        q[1] = ba[1] + (ba[3] - ba[1]) * uniform(&st);
-        q[2] = bb[0] + (bb[2] - bb[0]) * uniform(&st);
-        q[3] = bb[1] + (bb[3] - bb[1]) * uniform(&st);
-        int iters = 0;
-        double gn, f = minimise(s, a, b, q, opt->area_weight, 200, &iters, &gn);
-        if (!isfinite(f) || gn > 1e-6)
-            continue;
-        /* Polish on the variance alone; keep it if the triangle stays healthy. */
-        double qp[4], gp;
-        memcpy(qp, q, sizeof qp);
-        int pit = 0;
-        minimise(s, a, b, qp, 0.0, 60, &pit, &gp);
-        double e0 = objective(s, a, b, q, 1.0, NULL, NULL, NULL, NULL);
-        double e1 = objective(s, a, b, qp, 1.0, NULL, NULL, NULL, NULL);
-        double d0, d1, l0, l1;
-        objective(s, a, b, q, 0, NULL, NULL, &d0, &l0);
-        objective(s, a, b, qp, 0, NULL, NULL, &d1, &l1);
-        double moved = fmax(fabs(qp[0] - q[0]), fmax(fabs(qp[1] - q[1]),
-                                                     fmax(fabs(qp[2] - q[2]), fabs(qp[3] - q[3]))));
-        if (isfinite(e1) && (e1 - d1) <= (e0 - d0) + log(4.0) && moved < 0.1 && d1 <= d0)
-            memcpy(q, qp, sizeof qp);
-        double delta, lab;
-        double fq = objective(s, a, b, q, opt->area_weight, NULL, NULL, &delta, &lab);
-        double len = sqrt(lab);
-        if (trivial(s, a, b, q, len))
-            continue;
-        int dupl = 0;
-        for (int i = 0; i < nf; i++) {
-            const struct lk_minimum *o = &found[i];
-            double dq = fmax(fmax(fabs(o->qa[0] / s->L - q[0]), fabs(o->qa[1] / s->L - q[1])),
-                             fmax(fabs(o->qb[0] / s->L - q[2]), fabs(o->qb[1] / s->L - q[3])));
-            if (dq < 1e-3) {
-                dupl = 1;
-                break;
+        double u[4];
+        for (int d = 0; d < 4; d++)
+            u[d] = fmod(halton((unsigned)k + 1, base[d]) + shift[d], 1.0);
+        double q0[4];
+        q0[0] = ba[0] + (ba[2] - ba[0]) * u[0];
+        q0[1] = ba[1] + (ba[3] - ba[1]) * u[1];
+        q0[2] = bb[0] + (bb[2] - bb[0]) * u[2];
+        q0[3] = bb[1] + (bb[3] - bb[1]) * u[3];
+        /* From each start: the minimum of Eq. 3 + Eq. 4, and the minimum of Eq. 3 alone,
+         * kept when it is an exact link (the area term would move it off by O(mu)) that
+         * is not one the assembly already has. */
+        for (int pass = 0; pass < 2; pass++) {
+            double q[4];
+            memcpy(q, q0, sizeof q);
+            int iters = 0;
+            double gn, f = minimise(s, a, b, q, pass ? 0.0 : opt->area_weight,
+                                    pass ? NULL : box, pass ? 40 : 200, &iters, &gn);
+            if (!isfinite(f) || (pass == 0 && gn > 1e-6))
+                continue;
+            double delta, lab;
+            if (pass == 1)
+                polish_exact(s, a, b, q, 60);
+            if (pass == 0) {
+                /* Polish on the variance alone; keep it if the triangle stays healthy. */
+                double qp[4], gp;
+                memcpy(qp, q, sizeof qp);
+                int pit = 0;
+                minimise(s, a, b, qp, 0.0, NULL, 60, &pit, &gp);
+                iters += pit;
+                double e0 = objective(s, a, b, q, 1.0, NULL, NULL, NULL, NULL);
+                double e1 = objective(s, a, b, qp, 1.0, NULL, NULL, NULL, NULL);
+                double d0, d1, l0, l1;
+                objective(s, a, b, q, 0, NULL, NULL, &d0, &l0);
+                objective(s, a, b, qp, 0, NULL, NULL, &d1, &l1);
+                double moved = fmax(fmax(fabs(qp[0] - q[0]), fabs(qp[1] - q[1])),
+                                    fmax(fabs(qp[2] - q[2]), fabs(qp[3] - q[3])));
+                if (isfinite(e1) && (e1 - d1) <= (e0 - d0) + log(4.0) && moved < 0.1 &&
+                    d1 <= d0)
+                    memcpy(q, qp, sizeof qp);
             }
+            double fq = objective(s, a, b, q, opt->area_weight, NULL, NULL, &delta, &lab);
+            double len = sqrt(lab), var = lab > 0 ? delta / (lab * lab) : INFINITY;
+            if (pass == 1 && !(var <= NEAR_EXACT_VARIANCE))
+                continue;
+            if (!isfinite(fq) || trivial(s, a, b, q, len))
+                continue;
+            int dupl = 0;
+            for (int i = 0; i < nf; i++) {
+                const struct lk_minimum *o = &found[i];
+                double dq = fmax(fmax(fabs(o->qa[0] / s->L - q[0]), fabs(o->qa[1] / s->L - q[1])),
+                                 fmax(fabs(o->qb[0] / s->L - q[2]), fabs(o->qb[1] / s->L - q[3])));
+                if (dq < 1e-3) {
+                    dupl = 1;
+                    break;
+                }
+            }
+            if (dupl || nf >= 2 * starts)
+                continue;
+            struct lk_minimum *mn = &found[nf++];
+            mn->a = a;
+            mn->b = b;
+            mn->qa[0] = q[0] * s->L;
+            mn->qa[1] = q[1] * s->L;
+            mn->qb[0] = q[2] * s->L;
+            mn->qb[1] = q[3] * s->L;
+            mn->length = len * s->L;
+            mn->variance = var;
+            mn->exact = var <= EXACT_VARIANCE;
+            mn->objective = fq;
+            mn->iterations = iters;
         }
-        if (dupl)
-            continue;
-        struct lk_minimum *mn = &found[nf++];
-        mn->a = a;
-        mn->b = b;
-        mn->qa[0] = q[0] * s->L;
-        mn->qa[1] = q[1] * s->L;
-        mn->qb[0] = q[2] * s->L;
-        mn->qb[1] = q[3] * s->L;
-        mn->length = len * s->L;
-        mn->variance = lab > 0 ? delta / (lab * lab) : INFINITY;
-        mn->objective = fq;
-        mn->iterations = iters + pit;
     }
     qsort(found, (size_t)nf, sizeof *found, cmp_minimum);
-    int cap = opt->max_per_pair > 0 ? opt->max_per_pair : 14;
+    int cap = opt->max_per_pair > 0 ? opt->max_per_pair : 32;
     int n = nf < max ? nf : max;
     if (n > cap)
         n = cap;
@@ -731,22 +916,28 @@ void lk_candidate_release(struct lk_candidate *c)
     lk_motion_release(&c->motion);
 }
 
-int lk_search_validate(const struct lk_search *s, const struct lk_minimum *mn,
-                       struct lk_candidate *out)
+int lk_search_validate(const struct lk_search *s, const struct lk_search_options *opt,
+                       const struct lk_minimum *mn, struct lk_candidate *out)
 {
+    struct lk_search_options def;
+    if (!opt) {
+        lk_search_defaults(&def);
+        opt = &def;
+    }
     memset(out, 0, sizeof *out);
     lk_assembly_init(&out->assembly);
     out->motor = s->motor;
     out->min = *mn;
     out->marker_rms = out->marker_max = out->state_rms = INFINITY;
+    out->reach = out->reach_rms = INFINITY;
     out->sigma_min_min = 0;
     int rc = lk_replace_motor(s->a, s->motor, mn->a, mn->qa, mn->b, mn->qb, mn->length,
                               &s->target, &out->assembly);
     if (rc)
         return rc;
     struct lk_error err;
-    struct lk_sim_options opt = {.samples = s->N};
-    rc = lk_simulate(&out->assembly, &opt, &out->motion, &err);
+    struct lk_sim_options so = {.samples = s->N};
+    rc = lk_simulate(&out->assembly, &so, &out->motion, &err);
     if (rc) {
         snprintf(out->reason, sizeof out->reason, "%s", err.text);
         return rc == LK_ENOMEM ? rc : 0;
@@ -766,6 +957,15 @@ int lk_search_validate(const struct lk_search *s, const struct lk_minimum *mn,
         out->marker_rms = out->marker_max = 0;
     out->state_rms = state_rms(&out->assembly, &out->motion, &s->target);
     out->valid = 1;
+    if (lk_reach(&out->assembly, &out->motion, &s->target, &out->reach, &out->reach_rms) ==
+        LK_ENOMEM)
+        return LK_ENOMEM;
+    out->within_reach = !(opt->max_reach > 0) || out->reach <= opt->max_reach;
+    if (!out->within_reach)
+        snprintf(out->reason, sizeof out->reason,
+                 "reach %.2f L0 is beyond the limit of %.2f L0: the link strays that far from "
+                 "the character",
+                 out->reach, opt->max_reach);
     return 0;
 }
 
@@ -774,6 +974,8 @@ int lk_candidate_compare(const void *x, const void *y)
     const struct lk_candidate *p = x, *q = y;
     if (p->valid != q->valid)
         return q->valid - p->valid;
+    if (p->within_reach != q->within_reach)
+        return q->within_reach - p->within_reach;
     if (p->marker_rms != q->marker_rms)
         return p->marker_rms < q->marker_rms ? -1 : 1;
     if (p->state_rms != q->state_rms)

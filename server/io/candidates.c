@@ -31,9 +31,10 @@ struct work {
 
 static void run_pair(struct work *w, int k)
 {
-    struct lk_minimum mins[32];
+    struct lk_minimum mins[LK_SEARCH_MAX_MINIMA];
     struct pair_result *r = &w->res[k];
-    int n = lk_search_minima(w->s, w->pairs[2 * k], w->pairs[2 * k + 1], w->opt, mins, 32);
+    int n = lk_search_minima(w->s, w->pairs[2 * k], w->pairs[2 * k + 1], w->opt, mins,
+                             LK_SEARCH_MAX_MINIMA);
     if (n < 0) {
         r->rc = n;
         return;
@@ -44,7 +45,7 @@ static void run_pair(struct work *w, int k)
         return;
     }
     for (int i = 0; i < n; i++) {
-        int rc = lk_search_validate(w->s, &mins[i], &r->c[r->n]);
+        int rc = lk_search_validate(w->s, w->opt, &mins[i], &r->c[r->n]);
         r->n++;
         if (rc) {
             r->rc = rc;
@@ -204,6 +205,11 @@ json_t *lk_candidate_to_json(const struct lk_assembly *src, const struct lk_cand
     json_object_set_new(o, "marker_max", c->valid ? num(c->marker_max) : json_null());
     json_object_set_new(o, "state_rms", c->valid ? num(c->state_rms) : json_null());
     json_object_set_new(o, "sigma_min_min", c->valid ? num(c->sigma_min_min) : json_null());
+    json_object_set_new(o, "reach", c->valid ? num(c->reach) : json_null());
+    json_object_set_new(o, "reach_rms", c->valid ? num(c->reach_rms) : json_null());
+    json_object_set_new(o, "exact", json_boolean(c->min.exact));
+    if (c->valid && !c->within_reach)
+        json_object_set_new(o, "beyond_reach", json_string(c->reason));
     if (with_motion && c->motion.solved > 0)
         json_object_set_new(o, "motion", lk_io_motion_to_json(&c->assembly, &c->motion));
     if (with_assembly && c->assembly.n_comps > 0)

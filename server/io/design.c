@@ -52,8 +52,6 @@ void lk_design_defaults(struct lk_design_options *o)
     o->per_motor = 3;
     o->threads = 1;
     lk_search_defaults(&o->search);
-    o->search.starts = 12;
-    o->search.max_per_pair = 4;
     o->progress = NULL;
     o->progress_ctx = NULL;
 }
