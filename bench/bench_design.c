@@ -252,7 +252,7 @@ BENCH(optimize_robustness)
     if (mechanism(name, &m))
         return;
     printf("  %-18s %10s %10s %8s %8s %8s %8s %10s\n", "objective", "marker_rms", "sigma_min",
-           "T/L", "locked", "jumped", "flipped", "fail %");
+           "T/L0", "locked", "flipped", "drift p95", "fail %");
     for (int with = 1; with >= 0; with--) {
         struct lk_optrun_options opt;
         lk_optrun_defaults(&opt);
@@ -268,11 +268,11 @@ BENCH(optimize_robustness)
         for (int k = 0; k < 3; k++) {
             double tl = (k == 0 ? 0.002 : k == 1 ? 0.005 : 0.01);
             struct lk_robustness rb;
-            lk_robustness(&r.assembly, tl * L, 0.05 * L, 200, 7, &rb, &err);
-            printf("  %-18s %10.4g %10.4g %8.3f %8d %8d %8d %10.1f\n",
+            lk_robustness(&r.assembly, tl * L, 200, 7, &rb, NULL, NULL, &err);
+            printf("  %-18s %10.4g %10.4g %8.3f %8d %8d %8.4f %10.1f\n",
                    with ? "motion + singular" : "motion only", r.after.marker_rms,
-                   r.after.sigma_min_min, tl, rb.locked, rb.jumped, rb.flipped,
-                   100.0 * (rb.locked + rb.jumped + rb.flipped) / rb.trials);
+                   r.after.sigma_min_min, tl, rb.locked, rb.flipped, rb.drift_p95,
+                   100.0 * rb.failure_share);
         }
         lk_optrun_result_release(&r);
     }

@@ -34,6 +34,13 @@ struct lk_objective_weights {
     double sigma_ref;                      /* 0.01 */
     double joint_scale;                    /* 2e-4 */
     double eps, alpha;                     /* 1e-8, 2 */
+    /*
+     * Constraints, not trade-offs: a design whose sigma_min_min is below `sigma_floor`
+     * or whose reach (lk/reach.h, units of L0) is above `max_reach` is infeasible and
+     * ranks after every feasible one (see lk_objective_terms.violation). 0.02 and 1.0;
+     * zero or less turns a constraint off.
+     */
+    double sigma_floor, max_reach;
 };
 
 void lk_objective_defaults(struct lk_objective_weights *w);
@@ -79,14 +86,29 @@ struct lk_objective_terms {
     double total;
     double marker, state, joint, singular; /* unweighted */
     double marker_rms, sigma_min_min;
-    int valid;
+    double reach, reach_rms;               /* units of L0 (lk/reach.h) */
+    /* How far outside the constraints: the relative shortfall of sigma_min_min below
+     * the floor plus the relative excess of reach over the limit; 0 when feasible. An
+     * infeasible design scores LK_INFEASIBLE + LK_INFEASIBLE * violation + its terms, so
+     * that it ranks after every feasible design and before every invalid one. */
+    double violation;
+    int valid;    /* simulates through the cycle on the reference branch */
+    int feasible; /* valid and violation == 0 */
 };
+
+/* Score offsets: infeasible designs from LK_INFEASIBLE up, invalid ones from LK_INVALID. */
+#define LK_INFEASIBLE 1e3
+#define LK_INVALID 1e4
 
 struct lk_evaluator;
 
 /*
  * An evaluator for parameters of `a` (copied) against `target` (borrowed; must outlive
- * it). Returns NULL with `err` on failure.
+ * it). Every evaluation assembles on one branch: the pose at t = 0 is carried
+ * continuously from a reference pose (lk_solver_assemble()), at first `a`'s own
+ * (its stored states brought onto the constraints), so that Newton can never settle on
+ * the mirror branch of a far-moved design. Returns NULL with `err` on failure (also when
+ * `a` itself cannot be assembled).
  */
 struct lk_evaluator *lk_evaluator_new(const struct lk_assembly *a, const struct lk_target *t,
                                       const struct lk_design_space *sp,
@@ -98,21 +120,56 @@ void lk_evaluator_free(struct lk_evaluator *e);
  * penalty (terms->valid = 0). */
 int lk_evaluate(struct lk_evaluator *e, const double *x, struct lk_objective_terms *terms);
 
-/* The evaluator's assembly with the last evaluated parameters (borrowed). */
+/*
+ * Move the reference pose to the design at x, when it assembles from the current one, so
+ * that later evaluations start near where the search is (an optimizer calls this with
+ * its mean every generation; deterministic, whatever thread does it). Returns 0, or the
+ * code of lk_solver_assemble() with the reference unchanged.
+ */
+int lk_evaluator_follow(struct lk_evaluator *e, const double *x);
+
+/* The reference pose (n_comps x 3 world states at t = 0; borrowed), and a way to set it
+ * with its parameters x, as a checkpoint saved them. */
+const double *lk_evaluator_reference(const struct lk_evaluator *e);
+void lk_evaluator_set_reference(struct lk_evaluator *e, const double *x, const double *states);
+
+/* The evaluator's assembly with the last evaluated parameters and its motion (borrowed,
+ * valid until the next evaluation). */
 const struct lk_assembly *lk_evaluator_assembly(const struct lk_evaluator *e);
+const struct lk_motion *lk_evaluator_motion(const struct lk_evaluator *e);
+
+/* Change the weights (and constraints) of later evaluations. */
+void lk_evaluator_set_weights(struct lk_evaluator *e, const struct lk_objective_weights *w);
 
 /*
  * Robustness to fabrication error (PAPER.md Fig. 11, quantified): `trials` copies of `a`
- * with every pin coordinate moved by a uniform offset in [-tol, tol] (file units),
- * simulated; a trial "flips" when a marker strays more than `flip` (file units) from the
- * unperturbed motion. Deterministic from `seed`.
+ * with every pin coordinate moved by a uniform offset in [-tol, tol] (file units), each
+ * assembled at t = 0 on the branch of the unperturbed pose (lk_solver_assemble()) and
+ * simulated through the cycle from there. A trial
+ * - locks when it cannot be put together on that branch, or stops moving in the cycle;
+ * - flips when it jumps to another assembly branch: the pose at t = 0 is only reached
+ *   through a singular pose (it is on the other branch), the pose jumps between two
+ *   consecutive samples or passes a singular pose, or it ends the turn elsewhere than it
+ *   began;
+ * - otherwise moves, and its drift is the largest distance of a marker from its
+ *   unperturbed position over the cycle (/ L0): smooth drift is not a failure, it is
+ *   reported as a distribution.
+ * Deterministic from `seed`. `outcome` (may be NULL) receives per trial 0 ok, 1 locked, 2
+ * flipped, and `drift` (may be NULL) per trial the drift (NaN unless ok).
  */
 struct lk_robustness {
-    int trials, locked, jumped, flipped, ok;
-    double worst_deviation; /* largest marker deviation over the trials that ran, / L0 */
+    int trials, locked, flipped, ok;
+    double failure_share;                       /* (locked + flipped) / trials */
+    double drift_median, drift_p95, drift_max;  /* over the trials that moved, / L0 */
+    double L0;
 };
 
-int lk_robustness(const struct lk_assembly *a, double tol, double flip, int trials,
-                  unsigned long long seed, struct lk_robustness *out, struct lk_error *err);
+int lk_robustness(const struct lk_assembly *a, double tol, int trials, unsigned long long seed,
+                  struct lk_robustness *out, int *outcome, double *drift,
+                  struct lk_error *err);
+
+/* The perturbation lk_robustness() applies in trial `k` of `seed`: pin coordinates moved
+ * in place (so that another program can re-run the same trials). */
+void lk_robustness_perturb(struct lk_assembly *a, double tol, unsigned long long seed, int k);
 
 #endif

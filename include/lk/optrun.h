@@ -29,6 +29,7 @@ struct lk_optrun_options {
     int threads;       /* default 1 */
     double sigma0;     /* in units of L0 (default 0.05) */
     int lambda;        /* 0: CMA-ES default */
+    int restarts;      /* IPOP restarts (population doubled each time), default 0 */
     struct lk_objective_weights weights;
     /* Per generation; return non-zero to stop after it (like a cancel). */
     int (*progress)(void *ctx, const struct lk_optrun_progress *p);
@@ -43,6 +44,8 @@ struct lk_optrun_result {
     struct lk_assembly assembly; /* the optimized mechanism */
     struct lk_objective_terms before, after;
     long long evaluations, generations;
+    int restarts;      /* IPOP restarts done */
+    double sigma_floor; /* the floor the run held: the weights', or the start's if lower */
     const char *stop; /* static: why it stopped ("maxevals", "canceled", ...) */
     int canceled;
 };

@@ -254,22 +254,25 @@ CLI_COMMAND(optimize, "optimize", "optimize a mechanism's added pins with CMA-ES
 
 static int run_robustness(int argc, char **argv)
 {
-    const char *cmd = "robustness", *file = NULL, *tol_s = NULL, *flip_s = NULL, *v;
+    const char *cmd = "robustness", *file = NULL, *tol_s = NULL, *trials_out = NULL, *v;
     long trials = 100, seed = 1;
     for (int i = 1; i < argc; i++) {
         int missing = 0;
         if ((v = cli_opt_value(argc, argv, &i, "--tolerance", &missing)))
             tol_s = v;
-        else if ((v = cli_opt_value(argc, argv, &i, "--flip", &missing)))
-            flip_s = v;
         else if ((v = cli_opt_value(argc, argv, &i, "--trials", &missing))) {
             if (cli_parse_int(v, 1, 1000000, &trials))
                 return cli_fail(cmd, "--trials takes a positive integer, got '%s'", v);
         } else if ((v = cli_opt_value(argc, argv, &i, "--seed", &missing))) {
             if (cli_parse_int(v, 0, 0x7fffffffL, &seed))
                 return cli_fail(cmd, "--seed takes a non-negative integer, got '%s'", v);
-        } else if (missing)
+        } else if ((v = cli_opt_value(argc, argv, &i, "--trials-out", &missing)))
+            trials_out = v;
+        else if (missing)
             return cli_fail(cmd, "%s needs a value", argv[i]);
+        else if (strcmp(argv[i], "--flip") == 0 || strncmp(argv[i], "--flip=", 7) == 0)
+            return cli_fail(cmd, "--flip is gone: a flip is a jump to another assembly branch "
+                            "now, and smooth drift is reported as its distribution");
         else if (argv[i][0] == '-' && argv[i][1])
             return cli_fail(cmd, "unknown option '%s' (see linkage robustness --help)",
                             argv[i]);
@@ -284,53 +287,91 @@ static int run_robustness(int argc, char **argv)
     int rc = cli_read_assembly(cmd, file, &a);
     if (rc)
         return rc;
-    double L = a.has_target ? a.target.characteristic_length : lk_assembly_length(&a);
-    double tol, flip;
-    /* A length in file units, or a fraction of L with a trailing "L" ("0.005L"). */
+    /* Units of the input's L0: the target's characteristic length, else the file's own. */
+    double L0 = a.has_target ? a.target.characteristic_length : lk_assembly_length(&a);
+    double tol;
     char buf[64];
-    const char *vals[2] = {tol_s, flip_s ? flip_s : "0.05L"};
-    double *outs[2] = {&tol, &flip};
-    for (int k = 0; k < 2; k++) {
-        size_t n = strlen(vals[k]);
-        int frac = n > 1 && (vals[k][n - 1] == 'L' || vals[k][n - 1] == 'l');
-        snprintf(buf, sizeof buf, "%.*s", (int)(frac ? n - 1 : n), vals[k]);
-        if (cli_parse_double(buf, outs[k]) || *outs[k] < 0) {
-            lk_assembly_release(&a);
-            return cli_fail(cmd, "%s takes a length (file units) or a fraction of L such as "
-                            "0.005L, got '%s'",
-                            k ? "--flip" : "--tolerance", vals[k]);
-        }
-        if (frac)
-            *outs[k] *= L;
+    size_t n = strlen(tol_s);
+    int frac = n > 1 && (tol_s[n - 1] == 'L' || tol_s[n - 1] == 'l');
+    snprintf(buf, sizeof buf, "%.*s", (int)(frac ? n - 1 : n), tol_s);
+    if (cli_parse_double(buf, &tol) || tol < 0) {
+        lk_assembly_release(&a);
+        return cli_fail(cmd, "--tolerance takes a fraction of the input's L0 such as 0.005L "
+                        "(or a length in file units), got '%s'",
+                        tol_s);
     }
+    if (frac)
+        tol *= L0;
     struct lk_robustness r;
     struct lk_error err;
-    if (lk_robustness(&a, tol, flip, (int)trials, (unsigned long long)seed, &r, &err) != 0) {
+    int *outcome = malloc((size_t)trials * sizeof *outcome);
+    double *drift = malloc((size_t)trials * sizeof *drift);
+    if (!outcome || !drift) {
+        rc = cli_fail(cmd, "out of memory");
+    } else if (lk_robustness(&a, tol, (int)trials, (unsigned long long)seed, &r, outcome, drift,
+                             &err) != 0) {
         rc = cli_fail_err(cmd, file, &err);
     } else {
-        json_t *o = json_pack("{s:f,s:f,s:i,s:i,s:i,s:i,s:i,s:f,s:f,s:f,s:f}", "tolerance", tol,
-                              "flip_threshold", flip, "trials", r.trials, "locked", r.locked,
-                              "jumped", r.jumped, "flipped", r.flipped, "ok", r.ok,
-                              "failure_share",
-                              (double)(r.locked + r.jumped + r.flipped) / r.trials,
-                              "worst_deviation", r.worst_deviation, "characteristic_length",
-                              L, "tolerance_over_L", tol / L);
+        json_t *o = json_pack("{s:f,s:f,s:f,s:i,s:i,s:i,s:i,s:f,s:{s:o,s:o,s:o}}", "tolerance",
+                              tol, "tolerance_over_L0", tol / L0, "L0", L0, "trials", r.trials,
+                              "locked", r.locked, "flipped", r.flipped, "ok", r.ok,
+                              "failure_share", r.failure_share, "drift", "median",
+                              num(r.drift_median), "p95", num(r.drift_p95), "max",
+                              num(r.drift_max));
         char *line = json_dumps(o, JSON_COMPACT | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(6));
         if (line)
             printf("%s\n", line);
         free(line);
         json_decref(o);
+        if (trials_out) {
+            /* Every trial's pins and outcome, so that another program can re-run them. */
+            static const char *const names[3] = {"ok", "locked", "flipped"};
+            json_t *list = json_array();
+            struct lk_assembly p;
+            for (long k = 0; list && k < trials; k++) {
+                if (lk_assembly_copy(&p, &a)) {
+                    json_decref(list);
+                    list = NULL;
+                    break;
+                }
+                lk_robustness_perturb(&p, tol, (unsigned long long)seed, (int)k);
+                json_t *pins = json_array();
+                for (int i = 0; i < p.n_pins; i++)
+                    json_array_append_new(pins, json_pack("[ffff]", p.pins[i].qa[0],
+                                                          p.pins[i].qa[1], p.pins[i].qb[0],
+                                                          p.pins[i].qb[1]));
+                json_array_append_new(list, json_pack("{s:i,s:s,s:o,s:o}", "trial", (int)k,
+                                                      "outcome", names[outcome[k]], "drift",
+                                                      num(drift[k]), "pins", pins));
+                lk_assembly_release(&p);
+            }
+            json_t *doc = list ? json_pack("{s:s,s:i,s:f,s:o}", "format",
+                                           "linkage-robustness-trials", "version", 1,
+                                           "tolerance", tol, "trials", list)
+                               : NULL;
+            char *text = doc ? json_dumps(doc, JSON_COMPACT | JSON_REAL_PRECISION(17)) : NULL;
+            rc = text ? cli_write_text(cmd, trials_out, text) : cli_fail(cmd, "out of memory");
+            free(text);
+            json_decref(doc);
+        }
     }
+    free(outcome);
+    free(drift);
     lk_assembly_release(&a);
     return rc;
 }
 
 CLI_COMMAND(robustness, "robustness", "share of fabrication-perturbed copies that fail",
             "usage: linkage robustness MECH --tolerance T [--trials N] [--seed S]\n"
-            "                          [--flip D]\n\n"
-            "Perturb every pin coordinate of MECH by a uniform offset in [-T, T] (file units,\n"
-            "or a fraction of L written like 0.005L), simulate each of N trials (default\n"
-            "100) and report how many lock, jump branch, or flip to another configuration\n"
-            "(a marker strays more than D from the unperturbed motion; default 0.05L), and\n"
-            "the worst marker deviation over L (PAPER.md Fig. 11).\n",
+            "                          [--trials-out FILE]\n\n"
+            "Perturb every pin coordinate of MECH by a uniform offset in [-T, T] (a fraction\n"
+            "of the input's characteristic length L0 written like 0.005L, or a length in\n"
+            "file units) in each of N trials (default 100), assemble each on the branch of\n"
+            "the unperturbed pose and simulate it through the cycle (PAPER.md Fig. 11).\n"
+            "Prints one JSON line: how many trials lock (cannot be put together, or stop\n"
+            "moving), flip (jump to another assembly branch: at t = 0, between two samples,\n"
+            "or not closing the turn), move ok, the failure share (locked + flipped), and\n"
+            "the drift of those that move (largest marker distance from the unperturbed\n"
+            "motion over L0: median, 95th percentile, max). --trials-out writes every\n"
+            "trial's pins and outcome, for an independent check.\n",
             run_robustness)

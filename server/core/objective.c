@@ -10,6 +10,7 @@
 
 #include "core/internal.h"
 #include "lk/optimize.h"
+#include "lk/reach.h"
 
 void lk_objective_defaults(struct lk_objective_weights *w)
 {
@@ -21,6 +22,8 @@ void lk_objective_defaults(struct lk_objective_weights *w)
     w->joint_scale = 2e-4;
     w->eps = 1e-8;
     w->alpha = 2;
+    w->sigma_floor = 0.02;
+    w->max_reach = 1.0;
 }
 
 /* ---------------------------------------------------------------- design space */
@@ -181,6 +184,11 @@ struct lk_evaluator {
     struct lk_objective_weights w;
     struct lk_motion m;
     int *marker_track, *state_track; /* target track index per marker / component, or -1 */
+    struct lk_skeleton skeleton;     /* for reach */
+    /* The branch: a copy of the assembly at the reference parameters, assembled in
+     * ref_states at t = 0; every evaluation's pose is carried from it. */
+    struct lk_assembly ref;
+    double *ref_states, *start;
 };
 
 void lk_evaluator_free(struct lk_evaluator *e)
@@ -190,8 +198,12 @@ void lk_evaluator_free(struct lk_evaluator *e)
     lk_solver_free(e->solver);
     lk_motion_release(&e->m);
     lk_assembly_release(&e->a);
+    lk_assembly_release(&e->ref);
+    lk_skeleton_release(&e->skeleton);
     free(e->marker_track);
     free(e->state_track);
+    free(e->ref_states);
+    free(e->start);
     free(e);
 }
 
@@ -207,6 +219,7 @@ struct lk_evaluator *lk_evaluator_new(const struct lk_assembly *a, const struct 
         lk_error_set(err, LK_ENOMEM, -1, NULL, "out of memory");
         return NULL;
     }
+    lk_assembly_init(&e->ref);
     e->target = t;
     e->sp = sp;
     if (w)
@@ -215,7 +228,10 @@ struct lk_evaluator *lk_evaluator_new(const struct lk_assembly *a, const struct 
         lk_objective_defaults(&e->w);
     e->marker_track = malloc(((size_t)a->n_markers + 1) * sizeof(int));
     e->state_track = malloc(((size_t)a->n_comps + 1) * sizeof(int));
-    if (!e->marker_track || !e->state_track) {
+    e->ref_states = malloc(((size_t)a->n_comps * 3 + 1) * sizeof(double));
+    e->start = malloc(((size_t)a->n_comps * 3 + 1) * sizeof(double));
+    if (!e->marker_track || !e->state_track || !e->ref_states || !e->start ||
+        lk_assembly_copy(&e->ref, a) || lk_skeleton_init(&e->skeleton, a, t) == LK_ENOMEM) {
         lk_evaluator_free(e);
         lk_error_set(err, LK_ENOMEM, -1, NULL, "out of memory");
         return NULL;
@@ -229,7 +245,7 @@ struct lk_evaluator *lk_evaluator_new(const struct lk_assembly *a, const struct 
         e->state_track[i] = tr ? (int)(tr - t->states) : -1;
     }
     e->solver = lk_solver_new(&e->a, err);
-    if (!e->solver) {
+    if (!e->solver || lk_solver_pose(e->solver, e->ref_states, err) != 0) {
         lk_evaluator_free(e);
         return NULL;
     }
@@ -239,6 +255,38 @@ struct lk_evaluator *lk_evaluator_new(const struct lk_assembly *a, const struct 
 const struct lk_assembly *lk_evaluator_assembly(const struct lk_evaluator *e)
 {
     return &e->a;
+}
+
+const struct lk_motion *lk_evaluator_motion(const struct lk_evaluator *e)
+{
+    return &e->m;
+}
+
+void lk_evaluator_set_weights(struct lk_evaluator *e, const struct lk_objective_weights *w)
+{
+    e->w = *w;
+}
+
+const double *lk_evaluator_reference(const struct lk_evaluator *e)
+{
+    return e->ref_states;
+}
+
+void lk_evaluator_set_reference(struct lk_evaluator *e, const double *x, const double *states)
+{
+    lk_design_space_set(e->sp, &e->ref, x);
+    memcpy(e->ref_states, states, (size_t)e->a.n_comps * 3 * sizeof *e->ref_states);
+}
+
+int lk_evaluator_follow(struct lk_evaluator *e, const double *x)
+{
+    lk_design_space_set(e->sp, &e->a, x);
+    int rc = lk_solver_assemble(e->solver, &e->ref, e->ref_states, e->start, NULL);
+    if (rc)
+        return rc;
+    lk_design_space_set(e->sp, &e->ref, x);
+    memcpy(e->ref_states, e->start, (size_t)e->a.n_comps * 3 * sizeof *e->start);
+    return 0;
 }
 
 /* Distance from local point q to component c's segment (or outline), or 0. */
@@ -277,10 +325,6 @@ int lk_evaluate(struct lk_evaluator *e, const double *x, struct lk_objective_ter
     memset(out, 0, sizeof *out);
     lk_design_space_set(e->sp, &e->a, x);
     lk_motion_release(&e->m);
-    struct lk_sim_options opt = {.samples = t->samples, .flags = LK_SIM_STOP_EARLY};
-    int rc = lk_solver_simulate(e->solver, &opt, &e->m, NULL);
-    if (rc == LK_ENOMEM)
-        return rc;
     double inv = 1.0 / t->characteristic_length;
     double ej = 0;
     for (int k = 0; k < e->sp->n_joints; k++) {
@@ -290,10 +334,22 @@ int lk_evaluate(struct lk_evaluator *e, const double *x, struct lk_objective_ter
         ej += 0.5 * d * d;
     }
     out->joint = ej * w->joint_scale;
+    out->marker_rms = out->sigma_min_min = out->reach = out->reach_rms = NAN;
+    /* The pose at t = 0 on the reference's branch, then the cycle from it. */
+    int rc = lk_solver_assemble(e->solver, &e->ref, e->ref_states, e->start, NULL);
+    if (rc == LK_ENOMEM)
+        return rc;
+    if (rc == 0) {
+        struct lk_sim_options opt = {.samples = t->samples,
+                                     .flags = LK_SIM_STOP_EARLY,
+                                     .start = e->start};
+        rc = lk_solver_simulate(e->solver, &opt, &e->m, NULL);
+        if (rc == LK_ENOMEM)
+            return rc;
+    }
     if (rc != 0 || !e->m.valid) {
         double reached = rc ? 0 : (double)e->m.solved / t->samples;
-        out->total = 1e4 * (2 - reached) + w->joint * out->joint;
-        out->marker_rms = out->sigma_min_min = NAN;
+        out->total = LK_INVALID * (2 - reached) + w->joint * out->joint;
         return 0;
     }
     const struct lk_motion *m = &e->m;
@@ -342,9 +398,20 @@ int lk_evaluate(struct lk_evaluator *e, const double *x, struct lk_objective_ter
     out->singular = esg / N;
     out->marker_rms = count ? sqrt(sum2 / count) : 0;
     out->sigma_min_min = smin;
+    if (lk_skeleton_reach(&e->skeleton, &e->a, m, &out->reach, &out->reach_rms) != 0)
+        out->reach = out->reach_rms = 0;
     out->valid = 1;
+    double v = 0;
+    if (w->sigma_floor > 0 && smin < w->sigma_floor)
+        v += (w->sigma_floor - smin) / w->sigma_floor;
+    if (w->max_reach > 0 && out->reach > w->max_reach)
+        v += (out->reach - w->max_reach) / w->max_reach;
+    out->violation = v;
+    out->feasible = v == 0;
     out->total = w->marker * out->marker + w->state * out->state + w->joint * out->joint +
                  w->singular * out->singular;
+    if (!out->feasible)
+        out->total += LK_INFEASIBLE * (1 + v);
     return 0;
 }
 
@@ -363,66 +430,140 @@ static double uni(uint64_t *x)
     return (double)(mix(x) >> 11) * (1.0 / 9007199254740992.0);
 }
 
-int lk_robustness(const struct lk_assembly *a, double tol, double flip, int trials,
-                  unsigned long long seed, struct lk_robustness *out, struct lk_error *err)
+void lk_robustness_perturb(struct lk_assembly *a, double tol, unsigned long long seed, int k)
+{
+    /* One generator per trial, so that any trial can be re-run alone. */
+    uint64_t st = (seed ^ 0x5DEECE66Dull) + 0x9E3779B97F4A7C15ull * (uint64_t)(k + 1);
+    mix(&st);
+    for (int i = 0; i < a->n_pins; i++) {
+        a->pins[i].qa[0] += tol * (2 * uni(&st) - 1);
+        a->pins[i].qa[1] += tol * (2 * uni(&st) - 1);
+        a->pins[i].qb[0] += tol * (2 * uni(&st) - 1);
+        a->pins[i].qb[1] += tol * (2 * uni(&st) - 1);
+    }
+}
+
+static int cmp_double(const void *x, const void *y)
+{
+    double p = *(const double *)x, q = *(const double *)y;
+    return (p > q) - (p < q);
+}
+
+/* The q-quantile of sorted v[0..n) by linear interpolation. */
+static double quantile(const double *v, int n, double q)
+{
+    if (n == 0)
+        return NAN;
+    double pos = q * (n - 1);
+    int i = (int)floor(pos);
+    if (i >= n - 1)
+        return v[n - 1];
+    return v[i] + (pos - i) * (v[i + 1] - v[i]);
+}
+
+int lk_robustness(const struct lk_assembly *a, double tol, int trials, unsigned long long seed,
+                  struct lk_robustness *out, int *outcome, double *drift,
+                  struct lk_error *err)
 {
     memset(out, 0, sizeof *out);
     lk_error_clear(err);
-    struct lk_motion ref;
-    int rc = lk_simulate(a, NULL, &ref, err);
-    if (rc)
-        return rc;
+    if (trials < 1 || !(tol >= 0))
+        return lk_error_set(err, LK_EINVAL, -1, NULL, "trials must be positive, tol >= 0");
+    struct lk_motion ref = {0};
+    struct lk_assembly p;
+    lk_assembly_init(&p);
+    struct lk_solver *S = NULL;
+    double *pose = malloc(((size_t)a->n_comps * 3 + 1) * sizeof *pose);
+    double *start = malloc(((size_t)a->n_comps * 3 + 1) * sizeof *start);
+    double *drifts = malloc((size_t)trials * sizeof *drifts);
+    int rc = 0, nd = 0;
+    if (!pose || !start || !drifts || lk_assembly_copy(&p, a)) {
+        rc = lk_error_set(err, LK_ENOMEM, -1, NULL, "out of memory");
+        goto out;
+    }
+    if (!(S = lk_solver_new(&p, err))) {
+        rc = err ? err->code : LK_EINVAL;
+        goto out;
+    }
+    /* The unperturbed motion, from its own pose: the branch every trial must stay on. */
+    if ((rc = lk_solver_pose(S, pose, err)))
+        goto out;
+    struct lk_sim_options so = {.flags = LK_SIM_NO_SIGMA, .start = pose};
+    if ((rc = lk_solver_simulate(S, &so, &ref, err)))
+        goto out;
     if (!ref.valid) {
-        lk_motion_release(&ref);
-        return lk_error_set(err, LK_ESTATE, -1, NULL,
-                            "the unperturbed mechanism does not move validly");
+        rc = lk_error_set(err, LK_ESTATE, -1, NULL,
+                          "the unperturbed mechanism does not move validly");
+        goto out;
     }
     double L0 = a->has_target ? a->target.characteristic_length : ref.characteristic_length;
-    uint64_t st = seed ^ 0x5DEECE66Dull;
+    out->L0 = L0;
     for (int k = 0; k < trials; k++) {
-        struct lk_assembly p;
-        if (lk_assembly_copy(&p, a)) {
-            rc = lk_error_set(err, LK_ENOMEM, -1, NULL, "out of memory");
-            break;
-        }
         for (int i = 0; i < p.n_pins; i++) {
-            p.pins[i].qa[0] += tol * (2 * uni(&st) - 1);
-            p.pins[i].qa[1] += tol * (2 * uni(&st) - 1);
-            p.pins[i].qb[0] += tol * (2 * uni(&st) - 1);
-            p.pins[i].qb[1] += tol * (2 * uni(&st) - 1);
+            memcpy(p.pins[i].qa, a->pins[i].qa, sizeof p.pins[i].qa);
+            memcpy(p.pins[i].qb, a->pins[i].qb, sizeof p.pins[i].qb);
         }
-        struct lk_motion m;
-        int src = lk_simulate(&p, NULL, &m, NULL);
-        out->trials++;
+        lk_robustness_perturb(&p, tol, seed, k);
+        int res = 0; /* 0 ok, 1 locked, 2 flipped */
+        double dev = NAN;
+        int src = lk_solver_assemble(S, a, pose, start, NULL);
         if (src == LK_ENOMEM) {
-            lk_assembly_release(&p);
             rc = lk_error_set(err, LK_ENOMEM, -1, NULL, "out of memory");
-            break;
+            goto out;
         }
-        int locked = src != 0 || m.solved < m.samples, jumped = 0;
-        for (int e = 0; !src && e < m.n_events; e++)
-            jumped |= m.events[e].kind == LK_EVENT_BRANCH_JUMP;
-        double dev = 0;
-        for (int j = 0; !src && j < m.solved; j++)
-            for (int q = 0; q < ref.n_markers; q++) {
-                const double *x = m.markers + ((size_t)j * m.n_markers + q) * 2;
-                const double *y = ref.markers + ((size_t)j * ref.n_markers + q) * 2;
-                dev = fmax(dev, hypot(x[0] - y[0], x[1] - y[1]));
+        if (src == LK_EBRANCH) {
+            res = 2;
+        } else if (src) {
+            res = 1;
+        } else {
+            struct lk_motion m;
+            so.start = start;
+            src = lk_solver_simulate(S, &so, &m, NULL);
+            so.start = pose;
+            if (src == LK_ENOMEM) {
+                rc = lk_error_set(err, LK_ENOMEM, -1, NULL, "out of memory");
+                goto out;
             }
-        if (locked)
-            out->locked++;
-        else if (jumped)
-            out->jumped++;
-        else if (dev > flip)
-            out->flipped++;
-        else
-            out->ok++;
-        if (!locked)
-            out->worst_deviation = fmax(out->worst_deviation, dev / L0);
-        if (!src)
-            lk_motion_release(&m);
-        lk_assembly_release(&p);
+            if (src) {
+                res = 1;
+            } else {
+                for (int e = 0; e < m.n_events && !res; e++)
+                    res = m.events[e].kind == LK_EVENT_LOCK ? 1 : 2;
+                if (!res && m.solved < m.samples)
+                    res = 1;
+                if (!res) {
+                    dev = 0;
+                    for (int j = 0; j < m.solved; j++)
+                        for (int q = 0; q < ref.n_markers; q++) {
+                            const double *x = m.markers + ((size_t)j * m.n_markers + q) * 2;
+                            const double *y = ref.markers + ((size_t)j * ref.n_markers + q) * 2;
+                            dev = fmax(dev, hypot(x[0] - y[0], x[1] - y[1]) / L0);
+                        }
+                    drifts[nd++] = dev;
+                }
+                lk_motion_release(&m);
+            }
+        }
+        out->trials++;
+        out->locked += res == 1;
+        out->flipped += res == 2;
+        out->ok += res == 0;
+        if (outcome)
+            outcome[k] = res;
+        if (drift)
+            drift[k] = dev;
     }
+    out->failure_share = (double)(out->locked + out->flipped) / out->trials;
+    qsort(drifts, (size_t)nd, sizeof *drifts, cmp_double);
+    out->drift_median = quantile(drifts, nd, 0.5);
+    out->drift_p95 = quantile(drifts, nd, 0.95);
+    out->drift_max = nd ? drifts[nd - 1] : NAN;
+out:
+    lk_solver_free(S);
     lk_motion_release(&ref);
+    lk_assembly_release(&p);
+    free(pose);
+    free(start);
+    free(drifts);
     return rc;
 }

@@ -37,7 +37,8 @@ struct pool {
     const double *pop;
     double *fit;
     struct lk_objective_terms *terms;
-    int dim, lambda;
+    double *poses; /* lambda x n_comps x 3: each row's pose at t = 0, when valid */
+    int dim, lambda, n3;
     atomic_int next;
     atomic_int failed;
 };
@@ -58,6 +59,9 @@ static void *eval_worker(void *arg)
         if (lk_evaluate(p->ev[s->id], p->pop + (size_t)k * p->dim, &p->terms[k]) != 0)
             atomic_store(&p->failed, 1);
         p->fit[k] = p->terms[k].total;
+        const struct lk_motion *m = lk_evaluator_motion(p->ev[s->id]);
+        if (p->poses && p->terms[k].valid && m->solved > 0)
+            memcpy(p->poses + (size_t)k * p->n3, m->states, (size_t)p->n3 * sizeof(double));
     }
 }
 
@@ -131,6 +135,7 @@ static int probe_sigma(struct pool *pool, int threads, const double *x0, const d
         p.pop = pts;
         p.fit = fit;
         p.terms = terms;
+        p.poses = NULL;
         p.lambda = PROBE_N;
         atomic_store(&p.failed, 0);
         eval_population(&p, threads);
@@ -147,12 +152,26 @@ static int probe_sigma(struct pool *pool, int threads, const double *x0, const d
 }
 
 #define MAGIC 0x524f4b4cu /* "LKOR" */
+#define BLOB_VERSION 2
+/* Blob: head, the reference parameters (dim doubles) and pose (n_comps x 3 doubles) the
+ * evaluations assemble from, then the CMA-ES state. */
 struct blob_head {
     uint32_t magic, version;
     uint64_t fingerprint;
-    int32_t dim, pad;
+    int32_t dim, n3;
     struct lk_objective_terms best;
 };
+
+/* Every evaluator follows x (the CMA-ES mean): the next evaluations assemble from it.
+ * Deterministic: each evaluator does the same computation from the same reference. */
+static void follow(struct pool *p, int threads, const double *x, double *ref_x)
+{
+    if (lk_evaluator_follow(p->ev[0], x) != 0)
+        return;
+    for (int t = 1; t < threads; t++)
+        lk_evaluator_follow(p->ev[t], x);
+    memcpy(ref_x, x, sizeof(double) * p->dim);
+}
 
 int lk_optrun(const struct lk_assembly *mech, const struct lk_target *target,
               const struct lk_optrun_options *opt, struct lk_optrun_result *res,
@@ -184,7 +203,7 @@ int lk_optrun(const struct lk_assembly *mech, const struct lk_target *target,
         lk_target_release(&own);
         return rc;
     }
-    int n = sp.n, threads = opt->threads > 0 ? opt->threads : 1;
+    int n = sp.n, threads = opt->threads > 0 ? opt->threads : 1, n3 = 3 * mech->n_comps;
     if (threads > 64)
         threads = 64;
     uint64_t fp = lk_assembly_fingerprint(mech);
@@ -192,11 +211,13 @@ int lk_optrun(const struct lk_assembly *mech, const struct lk_target *target,
     memset(&cm, 0, sizeof cm);
     double *x0 = malloc(sizeof(double) * n), *lo = malloc(sizeof(double) * n);
     double *hi = malloc(sizeof(double) * n), *best_x = malloc(sizeof(double) * n);
-    struct pool pool = {.dim = n};
+    double *mean = malloc(sizeof(double) * n), *ref_x = malloc(sizeof(double) * n);
+    double *best_pose = malloc(sizeof(double) * n3);
+    struct pool pool = {.dim = n, .n3 = n3};
     pool.ev = calloc((size_t)threads, sizeof *pool.ev);
     double *pop = NULL;
     void *blob = NULL;
-    if (!x0 || !lo || !hi || !best_x || !pool.ev)
+    if (!x0 || !lo || !hi || !best_x || !mean || !ref_x || !best_pose || !pool.ev)
         goto nomem;
     lk_design_space_get(&sp, mech, x0);
     for (int i = 0; i < n; i++) {
@@ -210,6 +231,16 @@ int lk_optrun(const struct lk_assembly *mech, const struct lk_target *target,
             goto fail;
     if ((rc = lk_evaluate(pool.ev[0], x0, &res->before)))
         goto nomem;
+    /* The sigma_min floor never asks for more than the start has: an optimized design
+     * ends at least as far from singular poses as it began, or at the floor. */
+    struct lk_objective_weights w = opt->weights;
+    if (res->before.valid && w.sigma_floor > res->before.sigma_min_min)
+        w.sigma_floor = res->before.sigma_min_min;
+    for (int t = 0; t < threads; t++)
+        lk_evaluator_set_weights(pool.ev[t], &w);
+    if ((rc = lk_evaluate(pool.ev[0], x0, &res->before)))
+        goto nomem;
+    res->sigma_floor = w.sigma_floor;
     double sigma0 = opt->sigma0 > 0 ? opt->sigma0 : 0.05;
     if (!opt->resume) {
         rc = probe_sigma(&pool, threads, x0, lo, hi, n, opt->seed, &sigma0);
@@ -223,26 +254,33 @@ int lk_optrun(const struct lk_assembly *mech, const struct lk_target *target,
                                  .seed = opt->seed,
                                  .lower = lo,
                                  .upper = hi,
-                                 .max_evals = opt->evals > 0 ? opt->evals : 2000};
+                                 .max_evals = opt->evals > 0 ? opt->evals : 2000,
+                                 .ipop_restarts = opt->restarts};
     if ((rc = lk_cmaes_init(&cm, &cp))) {
         lk_error_set(err, rc, -1, NULL, "cannot start CMA-ES: %s", lk_strerror(rc));
         goto fail;
     }
     struct lk_objective_terms best = res->before;
+    int have_pose = res->before.valid;
+    if (have_pose)
+        memcpy(best_pose, lk_evaluator_motion(pool.ev[0])->states, sizeof(double) * n3);
     memcpy(best_x, x0, sizeof(double) * n);
+    memcpy(ref_x, x0, sizeof(double) * n);
     if (opt->resume) {
         const struct blob_head *h = opt->resume;
-        if (opt->resume_len < sizeof *h || h->magic != MAGIC || h->version != 1) {
+        size_t extra = sizeof(double) * ((size_t)n + n3);
+        if (opt->resume_len < sizeof *h || h->magic != MAGIC || h->version != BLOB_VERSION) {
             rc = lk_error_set(err, LK_EFORMAT, -1, NULL, "not a checkpoint of this program");
             goto fail;
         }
-        if (h->fingerprint != fp || h->dim != n) {
+        if (h->fingerprint != fp || h->dim != n || h->n3 != n3 ||
+            opt->resume_len < sizeof *h + extra) {
             rc = lk_error_set(err, LK_EINVAL, -1, NULL,
                               "the checkpoint belongs to another mechanism");
             goto fail;
         }
-        if ((rc = lk_cmaes_load(&cm, (const char *)opt->resume + sizeof *h,
-                                opt->resume_len - sizeof *h))) {
+        const char *body = (const char *)opt->resume + sizeof *h;
+        if ((rc = lk_cmaes_load(&cm, body + extra, opt->resume_len - sizeof *h - extra))) {
             lk_error_set(err, rc, -1, NULL, "the checkpoint is damaged (%s)", lk_strerror(rc));
             goto fail;
         }
@@ -250,12 +288,18 @@ int lk_optrun(const struct lk_assembly *mech, const struct lk_target *target,
             best = h->best;
             memcpy(best_x, lk_cmaes_best_x(&cm), sizeof(double) * n);
         }
+        /* The reference the saved run assembled from, so that it continues identically. */
+        memcpy(ref_x, body, sizeof(double) * n);
+        for (int t = 0; t < threads; t++)
+            lk_evaluator_set_reference(pool.ev[t], ref_x,
+                                       (const double *)(body + sizeof(double) * n));
     }
     int maxl = lk_cmaes_max_lambda(&cm);
     pop = malloc(sizeof(double) * (size_t)maxl * n);
     pool.fit = malloc(sizeof(double) * (size_t)maxl);
     pool.terms = malloc(sizeof *pool.terms * (size_t)maxl);
-    if (!pop || !pool.fit || !pool.terms)
+    pool.poses = malloc(sizeof(double) * (size_t)maxl * n3);
+    if (!pop || !pool.fit || !pool.terms || !pool.poses)
         goto nomem;
     res->stop = "running";
     while (!lk_cmaes_stop(&cm)) {
@@ -269,32 +313,41 @@ int lk_optrun(const struct lk_assembly *mech, const struct lk_target *target,
             rc = lk_error_set(err, LK_ENOMEM, -1, NULL, "out of memory during evaluation");
             goto fail;
         }
-        double mean = 0;
+        double avg = 0;
         for (int k = 0; k < lambda; k++) {
-            mean += pool.fit[k] / lambda;
+            avg += pool.fit[k] / lambda;
             if (pool.fit[k] < best.total) {
                 best = pool.terms[k];
                 memcpy(best_x, pop + (size_t)k * n, sizeof(double) * n);
+                memcpy(best_pose, pool.poses + (size_t)k * n3, sizeof(double) * n3);
+                have_pose = 1;
             }
         }
         if ((rc = lk_cmaes_tell(&cm, pool.fit)) != 0 && rc != LK_ENOMEM)
             break;
+        lk_cmaes_mean(&cm, mean);
+        follow(&pool, threads, mean, ref_x);
         if (opt->checkpoint) {
-            size_t bn = sizeof(struct blob_head) + lk_cmaes_state_size(&cm);
+            size_t extra = sizeof(double) * ((size_t)n + n3);
+            size_t bn = sizeof(struct blob_head) + extra + lk_cmaes_state_size(&cm);
             void *nb = realloc(blob, bn);
             if (!nb)
                 goto nomem;
             blob = nb;
-            struct blob_head h = {.magic = MAGIC, .version = 1, .fingerprint = fp, .dim = n,
-                                  .best = best};
-            memcpy(blob, &h, sizeof h);
-            if (lk_cmaes_save(&cm, (char *)blob + sizeof h, bn - sizeof h) == 0)
+            struct blob_head h = {.magic = MAGIC, .version = BLOB_VERSION, .fingerprint = fp,
+                                  .dim = n, .n3 = n3, .best = best};
+            char *b = blob;
+            memcpy(b, &h, sizeof h);
+            memcpy(b + sizeof h, ref_x, sizeof(double) * n);
+            memcpy(b + sizeof h + sizeof(double) * n, lk_evaluator_reference(pool.ev[0]),
+                   sizeof(double) * n3);
+            if (lk_cmaes_save(&cm, b + sizeof h + extra, bn - sizeof h - extra) == 0)
                 opt->checkpoint(opt->ctx, blob, bn);
         }
         struct lk_optrun_progress pr = {.generation = lk_cmaes_generation(&cm),
                                         .evaluations = lk_cmaes_evaluations(&cm),
                                         .best = best.total,
-                                        .mean = mean,
+                                        .mean = avg,
                                         .terms = best,
                                         .sigma = lk_cmaes_sigma(&cm)};
         if (opt->progress && opt->progress(opt->ctx, &pr)) {
@@ -306,20 +359,15 @@ int lk_optrun(const struct lk_assembly *mech, const struct lk_target *target,
     res->stop = res->canceled ? "canceled" : lk_cmaes_stop_name(lk_cmaes_stop(&cm));
     res->evaluations = lk_cmaes_evaluations(&cm);
     res->generations = lk_cmaes_generation(&cm);
+    res->restarts = lk_cmaes_restarts(&cm);
     res->after = best;
     if ((rc = lk_assembly_copy(&res->assembly, mech)))
         goto nomem;
     lk_design_space_set(&sp, &res->assembly, best_x);
-    /* Start the file at the optimized pose so it reads as assembled. */
-    {
-        struct lk_motion mm;
-        if (lk_simulate(&res->assembly, NULL, &mm, NULL) == 0) {
-            if (mm.solved > 0)
-                for (int i = 0; i < res->assembly.n_comps; i++)
-                    memcpy(res->assembly.comps[i].state, mm.states + 3 * i, 3 * sizeof(double));
-            lk_motion_release(&mm);
-        }
-    }
+    /* Start the file at the optimized pose, on the branch it was evaluated on. */
+    if (have_pose)
+        for (int i = 0; i < res->assembly.n_comps; i++)
+            memcpy(res->assembly.comps[i].state, best_pose + 3 * i, 3 * sizeof(double));
     if (target != &mech->target) {
         lk_target_release(&res->assembly.target);
         if ((rc = lk_target_copy(&res->assembly.target, target)))
@@ -337,12 +385,16 @@ out:
     free(pool.ev);
     free(pool.fit);
     free(pool.terms);
+    free(pool.poses);
     free(pop);
     free(blob);
     free(x0);
     free(lo);
     free(hi);
     free(best_x);
+    free(mean);
+    free(ref_x);
+    free(best_pose);
     lk_cmaes_release(&cm);
     lk_design_space_release(&sp);
     lk_target_release(&own);

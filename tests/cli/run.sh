@@ -177,11 +177,22 @@ print([(p['qa'], p['qb']) for p in a['pins']] == [(p['qa'], p['qb']) for p in b[
 expect optimize-wrong-checkpoint 2 "$L" optimize "$SATYR" --resume "$tmp/ck.bin" -o "$tmp/x.json" &&
     grep -q "nothing to optimize\|another mechanism" "$tmp/err" && ok optimize-wrong-checkpoint ||
     bad optimize-wrong-checkpoint "$(cat "$tmp/err")"
-expect robustness 0 "$L" robustness "$tmp/full.json" --tolerance 0.002L --trials 20 &&
-    v=$(json_get "$tmp/out" "d['trials'] == 20 and d['locked'] + d['jumped'] + d['flipped'] + d['ok'] == 20") &&
+expect robustness 0 "$L" robustness "$tmp/full.json" --tolerance 0.005L --trials 40 \
+    --trials-out "$tmp/trials.json" &&
+    v=$(json_get "$tmp/out" "d['trials'] == 40 and d['locked'] + d['flipped'] + d['ok'] == 40 and abs(d['failure_share'] - (d['locked'] + d['flipped']) / 40) < 1e-12 and d['drift']['median'] <= d['drift']['p95'] <= d['drift']['max'] and abs(d['tolerance_over_L0'] - 0.005) < 1e-12") &&
     [ "$v" = True ] && ok robustness || bad robustness "$(cat "$tmp/out")"
+# The same trials re-simulated by an independent solver (numpy) give the same outcomes
+# and the same drift.
+NPY=python3 # the Python that has numpy: Debian's, when another one comes first on PATH
+for c in python3 /usr/bin/python3; do "$c" -c 'import numpy' 2>/dev/null && NPY=$c && break; done
+v=$("$NPY" tests/cli/robustness_check.py "$tmp/full.json" "$tmp/trials.json" 2>&1 |
+    python3 -c "import json,sys; d=json.load(sys.stdin); print(d['agree'] == d['trials'] == 40 and d['max_drift_difference'] < 1e-9)" 2>&1)
+[ "$v" = True ] && ok robustness-independent || bad robustness-independent "$v"
 expect robustness-bad-tol 2 "$L" robustness "$tmp/full.json" --tolerance 2xL &&
-    grep -q "fraction of L" "$tmp/err" && ok robustness-bad-tol || bad robustness-bad-tol "$(cat "$tmp/err")"
+    grep -q "fraction of the input's L0" "$tmp/err" && ok robustness-bad-tol || bad robustness-bad-tol "$(cat "$tmp/err")"
+expect robustness-flip-gone 2 "$L" robustness "$tmp/full.json" --tolerance 0.005L --flip 0.05L &&
+    grep -q "jump to another assembly branch" "$tmp/err" && ok robustness-flip-gone ||
+    bad robustness-flip-gone "$(cat "$tmp/err")"
 
 echo "cli: $pass passed, $fail failed"
 [ "$fail" -eq 0 ]
