@@ -2,9 +2,11 @@
  * Fabrication geometry (PAPER.md sections 5.3 and 6.3): the shape of every component as
  * a part, collisions between parts over the motion cycle, the assignment of depth layers
  * that removes them, the part outlines as polygons with pin holes, sheet layout and
- * triangulated solids. All of it is pure geometry in liblk.a (server/core/fab.c); the
- * writers that turn it into SVG, DXF and STL live in liblkio.a (server/io/export.c,
- * declared at the end of this header).
+ * triangulated solids. All of it is pure geometry in liblk.a, one file per subsystem:
+ * server/core/fab_parts.c (parts and collisions), fab_layers.c (layer assignment),
+ * fab_union.c (outlines: polygon union), fab_triangulate.c and fab_layout.c (sheet
+ * layout). The writers that turn it into SVG, DXF and STL live in liblkio.a
+ * (server/io/export.c, declared at the end of this header).
  *
  * A part is the union of primitives in the component's local frame: capsules (a segment
  * with a radius; a disc is a capsule of zero length) and, for a component with an

@@ -1,5 +1,5 @@
 /*
- * Tests of the fabrication geometry (server/core/fab.c): part shapes, collisions and
+ * Tests of the fabrication geometry (server/core/fab_*.c): part shapes, collisions and
  * layers on the shared satyr leg, checked by a polygon-intersection test of its own
  * (separating axes on inscribed polygons); the exact layer search on small conflict
  * sets with known answers, including one no stack can satisfy; outline areas against
