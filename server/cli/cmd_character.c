@@ -7,7 +7,7 @@
 
 #include "cli/cli.h"
 #include "lk/character.h"
-#include "lk/fab.h"
+#include "lk/export.h"
 #include "lk/io.h"
 
 static int simulate(const char *file, const char *out)

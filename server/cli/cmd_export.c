@@ -10,6 +10,7 @@
 #include <time.h>
 
 #include "cli/cli.h"
+#include "lk/export.h"
 #include "lk/fab.h"
 #include "lk/io.h"
 #include "lk/solve.h"

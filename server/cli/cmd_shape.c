@@ -9,7 +9,7 @@
 #include <time.h>
 
 #include "cli/cli.h"
-#include "lk/fab.h"
+#include "lk/export.h"
 #include "lk/io.h"
 #include "lk/shape.h"
 #include "lk/solve.h"

@@ -22,7 +22,7 @@
 #include "http/handlers.h"
 #include "http/http_designs.h"
 #include "lk/candidates.h"
-#include "lk/fab.h"
+#include "lk/export.h"
 #include "lk/io.h"
 #include "lk/search.h"
 #include "lk/solve.h"

@@ -14,7 +14,7 @@
 #include <string.h>
 
 #include "http/http_designs.h"
-#include "lk/fab.h"
+#include "lk/export.h"
 #include "lk/io.h"
 #include "lk/shape.h"
 #include "lk/solve.h"

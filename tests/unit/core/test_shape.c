@@ -13,6 +13,7 @@
 #include <string.h>
 
 #include "../test.h"
+#include "lk/export.h"
 #include "lk/fab.h"
 #include "lk/io.h"
 #include "lk/shape.h"
