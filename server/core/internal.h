@@ -20,8 +20,6 @@ double lk__wrap(double a);
 /* Number of components whose `fixed` flag is set. */
 int lk__fixed_count(const struct lk_assembly *a);
 
-#endif
-
 /* The candidate objective of search.c at normalised q = (qa, qb), with gradient g[4]
  * and row-major Hessian H[16] (both optional), for tests. */
 struct lk_search;
@@ -33,9 +31,10 @@ double lk__search_objective(const struct lk_search *s, int a, int b, const doubl
 /*
  * Factorisations of the square constraint Jacobian, m x m. The sparsity pattern is given
  * once (column-major list of (row, col) entries); values are then set per factorisation
- * in the same order. Two backends: dense LU with partial pivoting (LAPACK dgetrf), for
- * small systems, and sparse LU (SuiteSparse KLU, pattern analysed once, refactored with
- * the same pivot order while that stays accurate), for large ones.
+ * in the same order. Two backends: dense LU with partial pivoting (LAPACK's dgetf2,
+ * written out), for small systems, and sparse LU (SuiteSparse KLU, pattern analysed
+ * once, refactored with the same pivot order while that stays accurate, row scaling
+ * off), for large ones.
  */
 struct lk__lin;
 
@@ -60,3 +59,24 @@ int lk__lin_det_sign(const struct lk__lin *l);
 void lk__lin_dense(const struct lk__lin *l, double *out);
 /* Whether this factorisation uses the sparse backend. */
 int lk__lin_is_sparse(const struct lk__lin *l);
+/* For the tests only (sparse backend): set KLU's row scaling (-1 off, as lk__lin_new()
+ * sets it; 1 sum, 2 max) and drop the factors; returns the previous setting. The
+ * extracted solves are right only with -1. */
+int lk__lin_set_klu_scale(struct lk__lin *l, int scale);
+
+/*
+ * The kernels written out for speed, exposed to test them against the LAPACK routines
+ * they replace (tests/unit/core/test_linalg.c). lk__lu_factor(): LU with partial
+ * pivoting of the column-major m x m `a` in place, as dgetrf (ipiv 1-based); 0 or
+ * LK_ESINGULAR at an exactly zero pivot. lk__lu_solve(): A x = b (trans = 0) or
+ * A^T x = b (trans = 1) in place with those factors, as dgetrs.
+ */
+int lk__lu_factor(double *a, int m, int *ipiv);
+void lk__lu_solve(const double *a, int m, const int *ipiv, double *b, int trans);
+
+/* solve.c: the largest eigenvalue of the symmetric tridiagonal matrix with diagonal
+ * d[0..k) and off-diagonal e[0..k-1), from an upper bound `hi`, and its unit
+ * eigenvector y[0..k) (dstev's largest, up to sign). k <= 24 (LANCZOS_MAX). */
+double lk__tridiag_top(const double *d, const double *e, int k, double *y, double hi);
+
+#endif

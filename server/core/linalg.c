@@ -3,17 +3,22 @@
  * iteration that estimates its smallest singular value.
  *
  * Dense backend: the matrix is scattered into a column-major array and factored with
- * partial pivoting (the dgetf2 algorithm, written out: see lu_factor()). Sparse backend: SuiteSparse KLU on the fixed
- * pattern. The pattern is analysed once (BTF + AMD); the first factorisation chooses
- * pivots, later ones reuse them (klu_refactor) as long as the reciprocal pivot growth
- * stays healthy, and factor afresh otherwise, so poses near singular still get a pivoted
- * factorisation.
+ * partial pivoting (the dgetf2 algorithm, written out: see lk__lu_factor()). Sparse
+ * backend: SuiteSparse KLU on the fixed pattern. The pattern is analysed once (BTF +
+ * AMD); the first factorisation chooses pivots, later ones reuse them (klu_refactor) as
+ * long as the reciprocal pivot growth stays healthy, and factor afresh otherwise, so
+ * poses near singular still get a pivoted factorisation. KLU's row scaling is off
+ * (lk__lin_new()): the solves with the extracted factors (extracted_solve()) rely on it.
+ *
+ * Two kernels here are written out instead of calling the library, and
+ * tests/unit/core/test_linalg.c checks each against the routine it replaces: the dense
+ * LU (LAPACK dgetrf/dgetrs) and the solve with KLU's extracted factors (klu_solve,
+ * klu_tsolve).
  */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
-#include <lapacke.h>
 #include <suitesparse/klu.h>
 
 #include "core/internal.h"
@@ -24,7 +29,7 @@ struct lk__lin {
     int *rows, *cols;
     /* dense */
     double *a;
-    lapack_int *ipiv;
+    int *ipiv; /* 1-based, as LAPACK's */
     /* sparse: CSC of the pattern; perm maps pattern entry -> CSC slot */
     int *ap, *ai, *perm;
     double *ax;
@@ -32,9 +37,9 @@ struct lk__lin {
     klu_numeric *num;
     klu_common common;
     double *work; /* m */
-    /* The sparse factors copied out of KLU (klu_extract) for repeated solves: KLU's own
-     * solve spends most of its time on per-call work at these sizes. Valid while
-     * `extracted` is set; a new factorisation clears it. */
+    /* The sparse factors copied out of KLU (klu_extract) for the repeated solves of
+     * sigma_min (extracted_solve()). Valid while `extracted` is set; a new
+     * factorisation clears it. */
     int extracted, nblocks, lcap, ucap, fcap;
     int *xLp, *xLi, *xUp, *xUi, *xFp, *xFi, *xP, *xQ, *xR;
     double *xLx, *xUx, *xFx, *xUd;
@@ -100,6 +105,9 @@ struct lk__lin *lk__lin_new(int m, int nnz, const int *rows, const int *cols, in
     for (int c = 0; c < m; c++)
         l->ap[c + 1] += l->ap[c];
     klu_defaults(&l->common);
+    /* No row scaling: KLU would then factor P R^-1 A Q with the scale factors R, which
+     * klu_solve applies but extracted_solve() does not, so its solves would be wrong.
+     * lk__lin_set_klu_scale() exists only to let the tests show that. */
     l->common.scale = -1;
     l->common.halt_if_singular = 1;
     l->sym = klu_analyze(m, l->ap, l->ai, &l->common);
@@ -152,6 +160,16 @@ int lk__lin_is_sparse(const struct lk__lin *l)
     return l->sparse;
 }
 
+int lk__lin_set_klu_scale(struct lk__lin *l, int scale)
+{
+    int old = l->common.scale;
+    l->common.scale = scale;
+    l->extracted = 0;
+    if (l->num)
+        klu_free_numeric(&l->num, &l->common);
+    return old;
+}
+
 void lk__lin_dense(const struct lk__lin *l, double *out)
 {
     memset(out, 0, (size_t)l->m * l->m * sizeof *out);
@@ -188,12 +206,15 @@ static int factor_sparse(struct lk__lin *l)
 }
 
 /*
+ * Hand-written for speed: at the dense sizes (under SPARSE_MIN_ROWS, solve.c) calling
+ * OpenBLAS's dgetrf/dgetrs costs more than the arithmetic (factor and two solves: 0.26
+ * against 0.48 us at m = 6, 4.9 against 6.0 us at m = 29).
+ *
  * LU with partial pivoting, column-major, in place: the right-looking algorithm LAPACK's
- * dgetf2 uses, written out because at these sizes (up to a few dozen rows) the cost of
- * calling into OpenBLAS (argument checks, locks, dispatch) is larger than the arithmetic.
- * ipiv is 1-based like LAPACK's. Returns 0 or LK_ESINGULAR (an exactly zero pivot).
+ * dgetf2 uses, the same pivots (the first largest in the column). ipiv is 1-based like
+ * LAPACK's. Returns 0 or LK_ESINGULAR (an exactly zero pivot).
  */
-static int lu_factor(double *a, int m, lapack_int *ipiv)
+int lk__lu_factor(double *a, int m, int *ipiv)
 {
     for (int k = 0; k < m; k++) {
         double *ck = a + (size_t)k * m;
@@ -225,8 +246,8 @@ static int lu_factor(double *a, int m, lapack_int *ipiv)
     return 0;
 }
 
-/* Solve with the factors of lu_factor(): A x = b, or A^T x = b. */
-static void lu_solve(const double *a, int m, const lapack_int *ipiv, double *b, int trans)
+/* Solve with the factors of lk__lu_factor(): A x = b, or A^T x = b (dgetrs 'N', 'T'). */
+void lk__lu_solve(const double *a, int m, const int *ipiv, double *b, int trans)
 {
     if (!trans) {
         for (int k = 0; k < m; k++) {
@@ -283,7 +304,7 @@ int lk__lin_factor(struct lk__lin *l)
     if (l->sparse)
         return factor_sparse(l);
     lk__lin_dense(l, l->a);
-    return lu_factor(l->a, l->m, l->ipiv);
+    return lk__lu_factor(l->a, l->m, l->ipiv);
 }
 
 static int grow_to(void **p, int *cap, int need, size_t size)
@@ -334,6 +355,7 @@ int lk__lin_extract(struct lk__lin *l)
     l->lcap = lc < lc2 ? lc : lc2;
     l->ucap = uc < uc2 ? uc : uc2;
     l->fcap = fc < fc2 ? fc : fc2;
+    /* No Rs (row scale factors, the NULL): scaling is off, see lk__lin_new(). */
     if (!klu_extract(l->num, l->sym, l->xLp, l->xLi, l->xLx, l->xUp, l->xUi, l->xUx, l->xFp,
                      l->xFi, l->xFx, l->xP, l->xQ, NULL, l->xR, &l->common))
         return LK_ENOMEM;
@@ -350,8 +372,16 @@ int lk__lin_extract(struct lk__lin *l)
 }
 
 /*
+ * Hand-written for speed (commit 7fda97e: klu_solve/klu_tsolve then spent most of their
+ * time on per-call work at 33 to 63 rows, and sigma_min's Lanczos makes two solves per
+ * step). Measured again with Debian 12's KLU (SuiteSparse 5.12) it is no faster: 0.47
+ * against 0.41 us per solve pair on dragon-neck's Jacobian (m = 30), 0.84 against 0.78
+ * at lanternino's (m = 60). It stays so that results stay bit for bit as they were.
+ *
  * Solve with the extracted factors: P A Q = L U + F, F the off-diagonal blocks of the
- * block triangular form, L unit lower and U upper within each diagonal block.
+ * block triangular form, L unit lower and U upper within each diagonal block. Right
+ * only because KLU's row scaling is off (lk__lin_new()): with it on, KLU factors
+ * P R^-1 A Q, and the scale factors R (not extracted) would be missing here.
  */
 static void extracted_solve(struct lk__lin *l, double *b, int trans)
 {
@@ -422,7 +452,7 @@ void lk__lin_solve(struct lk__lin *l, double *b, int trans)
             klu_solve(l->sym, l->num, l->m, 1, b, &l->common);
         return;
     }
-    lu_solve(l->a, l->m, l->ipiv, b, trans);
+    lk__lu_solve(l->a, l->m, l->ipiv, b, trans);
 }
 
 /* Parity of a permutation p of 0..n-1: +1 even, -1 odd. `seen` is scratch of n. */

@@ -400,13 +400,17 @@ double lk_sigma_min_svd(const double *jac, int m)
 }
 
 /*
+ * Hand-written for speed: Lanczos needs only the top eigenpair, with an upper bound at
+ * hand, so O(k) Newton steps beat LAPACK at every step (0.4 against 1.8 us for dstev,
+ * 1.0 us for dsterf's eigenvalues alone at k = 6; 2.9 against 20 and 12.5 us at k = 24).
+ *
  * Largest eigenvalue of the symmetric tridiagonal matrix with diagonal d[0..k) and
  * off-diagonal e[0..k-1), by Newton's method on log det(T - x I) started above it at
  * `hi` (an upper bound: the iteration then decreases monotonically onto the largest
  * root), and its eigenvector y (unit, by two steps of inverse iteration).
- * k <= LANCZOS_MAX.
+ * k <= LANCZOS_MAX. Tested against dstev and dsterf (tests/unit/core/test_linalg.c).
  */
-static double tridiag_top(const double *d, const double *e, int k, double *y, double hi)
+double lk__tridiag_top(const double *d, const double *e, int k, double *y, double hi)
 {
     /* Newton on log det(T - x I) from the upper bound `hi`: monotone from above. */
     double x = hi * (1 + 1e-12) + 1e-300;
@@ -525,7 +529,7 @@ static double sigma_min(struct lk_solver *S, int exact, int *fallbacks)
         b = sqrt(b);
         beta[k] = b;
         double bound = k == 0 ? a : fmax(theta_prev, a) + beta[k - 1];
-        double theta = tridiag_top(alpha, beta, k + 1, y, bound);
+        double theta = lk__tridiag_top(alpha, beta, k + 1, y, bound);
         theta_prev = theta;
         if (b * fabs(y[k]) <= LANCZOS_TOL * theta || k + 1 == m || b <= 1e-300) {
             S->sigma_iters += k + 1;
