@@ -423,7 +423,8 @@ double lk__tridiag_top(const double *d, const double *e, int k, double *y, doubl
             } else {
                 double e2 = e[i - 1] * e[i - 1];
                 double qn = d[i] - x - e2 / q;
-                dq = -1 + e2 * dq / (q * q);
+                /* e2 == 0 (a decoupled block): skip the term, 0 / 0 once q hit zero. */
+                dq = e2 != 0 ? -1 + e2 * dq / (q * q) : -1;
                 q = qn;
             }
             if (q == 0)

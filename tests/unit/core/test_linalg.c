@@ -9,7 +9,8 @@
  *   LAPACK, on block triangular patterns, after refactorisation too; and that they are
  *   right only because KLU's row scaling is off;
  * - the top eigenpair of a symmetric tridiagonal matrix (lk__tridiag_top, solve.c, for
- *   the Lanczos sigma_min) against dstev and dsterf, alone and along a Lanczos run.
+ *   the Lanczos sigma_min) against dstev and dsterf, alone, with decoupled blocks, and
+ *   along a Lanczos run.
  */
 #include <lapacke.h>
 #include <math.h>
@@ -511,22 +512,36 @@ static int check_tridiag(const double *d, const double *e, int k, double hi)
     return 0;
 }
 
+/*
+ * A random symmetric tridiagonal matrix of order k into d, e, of one of three kinds:
+ * 0, entries uniform in [-1, 1]; 1, the diagonal positive and spread over 1 to 1e6;
+ * 2, as 0 with zeros on the off-diagonal where (i + rep) % 3 == 1, decoupled blocks (as
+ * after a Lanczos breakdown whose beta squared underflows), so that the top eigenvalue
+ * falls in any block. Returns Gershgorin's upper bound on the eigenvalues.
+ */
+static double random_tridiag(int k, int kind, int rep, unsigned short xs[3], double *d,
+                             double *e)
+{
+    double hi = -INFINITY;
+    for (int i = 0; i < k; i++) {
+        d[i] = kind == 1 ? pow(10, 6 * erand48(xs)) : uniform(xs);
+        e[i] = i + 1 < k && (kind != 2 || (i + rep) % 3 != 1) ? uniform(xs) : 0;
+    }
+    for (int i = 0; i < k; i++)
+        hi = fmax(hi, d[i] + (i > 0 ? fabs(e[i - 1]) : 0) + (i + 1 < k ? fabs(e[i]) : 0));
+    return hi;
+}
+
 TEST(linalg_tridiag_top_vs_dstev)
 {
     unsigned short xs[3] = {3, 1, 4};
-    for (int k = 1; k <= 24; k++)
-        for (int rep = 0; rep < 20; rep++) {
-            double d[24], e[24], hi = -INFINITY;
-            for (int i = 0; i < k; i++) {
-                d[i] = rep % 2 ? uniform(xs) : pow(10, 6 * erand48(xs)); /* or positive, wide */
-                e[i] = i + 1 < k ? uniform(xs) : 0;
+    for (int kind = 0; kind < 3; kind++)
+        for (int k = 1; k <= 24; k++)
+            for (int rep = 0; rep < 10; rep++) {
+                double d[24], e[24], hi = random_tridiag(k, kind, rep, xs, d, e);
+                if (check_tridiag(d, e, k, hi))
+                    TEST_FAIL("kind %d, k = %d, matrix %d", kind, k, rep);
             }
-            for (int i = 0; i < k; i++) /* Gershgorin: an upper bound */
-                hi = fmax(hi,
-                          d[i] + (i > 0 ? fabs(e[i - 1]) : 0) + (i + 1 < k ? fabs(e[i]) : 0));
-            if (check_tridiag(d, e, k, hi))
-                TEST_FAIL("k = %d, matrix %d", k, rep);
-        }
     return 0;
 }
 
