@@ -26,6 +26,7 @@
 
 #include "lk/cmaes.h"
 #include "lk/err.h"
+#include "lk/rng.h"
 
 #define MAX_DIM 10000
 #define MAX_LAMBDA (1 << 24)
@@ -38,38 +39,9 @@
 /* Random numbers                                                                     */
 /* ================================================================================== */
 
-/* splitmix64 step, used to expand the seed into the xoshiro state. */
-static uint64_t splitmix64(uint64_t *s)
-{
-    uint64_t z = (*s += 0x9e3779b97f4a7c15ULL);
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
-    return z ^ (z >> 31);
-}
-
-static uint64_t rotl(uint64_t x, int k)
-{
-    return (x << k) | (x >> (64 - k));
-}
-
-/* xoshiro256** by Blackman and Vigna. */
-static uint64_t rng_next(uint64_t *s)
-{
-    uint64_t r = rotl(s[1] * 5, 7) * 9, t = s[1] << 17;
-    s[2] ^= s[0];
-    s[3] ^= s[1];
-    s[1] ^= s[2];
-    s[0] ^= s[3];
-    s[2] ^= t;
-    s[3] = rotl(s[3], 45);
-    return r;
-}
-
 static void rng_seed(struct lk_cmaes *c, uint64_t seed)
 {
-    uint64_t s = seed;
-    for (int i = 0; i < 4; i++)
-        c->rng[i] = splitmix64(&s);
+    lk_xoshiro256_seed(c->rng, seed);
     c->has_spare = 0;
     c->spare = 0.0;
 }
@@ -91,8 +63,8 @@ static void fill_normal(struct lk_cmaes *c, double *restrict out, size_t count)
     while (i < count) {
         double u, v, q;
         do {
-            u = (double)(rng_next(s) >> 11) * 0x1p-52 - 1.0;
-            v = (double)(rng_next(s) >> 11) * 0x1p-52 - 1.0;
+            u = (double)(lk_xoshiro256_next(s) >> 11) * 0x1p-52 - 1.0;
+            v = (double)(lk_xoshiro256_next(s) >> 11) * 0x1p-52 - 1.0;
             q = u * u + v * v;
         } while (q >= 1.0 || q == 0.0);
         double f = sqrt(-2.0 * log(q) / q);

@@ -10,6 +10,7 @@
 
 #include "core/internal.h"
 #include "lk/optimize.h"
+#include "lk/rng.h"
 
 void lk_objective_defaults(struct lk_objective_weights *w)
 {
@@ -350,19 +351,6 @@ int lk_evaluate(struct lk_evaluator *e, const double *x, struct lk_objective_ter
 
 /* ---------------------------------------------------------------- robustness */
 
-static uint64_t mix(uint64_t *x)
-{
-    uint64_t z = (*x += 0x9E3779B97F4A7C15ull);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-    return z ^ (z >> 31);
-}
-
-static double uni(uint64_t *x)
-{
-    return (double)(mix(x) >> 11) * (1.0 / 9007199254740992.0);
-}
-
 int lk_robustness(const struct lk_assembly *a, double tol, double flip, int trials,
                   unsigned long long seed, struct lk_robustness *out, struct lk_error *err)
 {
@@ -386,10 +374,10 @@ int lk_robustness(const struct lk_assembly *a, double tol, double flip, int tria
             break;
         }
         for (int i = 0; i < p.n_pins; i++) {
-            p.pins[i].qa[0] += tol * (2 * uni(&st) - 1);
-            p.pins[i].qa[1] += tol * (2 * uni(&st) - 1);
-            p.pins[i].qb[0] += tol * (2 * uni(&st) - 1);
-            p.pins[i].qb[1] += tol * (2 * uni(&st) - 1);
+            p.pins[i].qa[0] += tol * (2 * lk_splitmix64_unit(&st) - 1);
+            p.pins[i].qa[1] += tol * (2 * lk_splitmix64_unit(&st) - 1);
+            p.pins[i].qb[0] += tol * (2 * lk_splitmix64_unit(&st) - 1);
+            p.pins[i].qb[1] += tol * (2 * lk_splitmix64_unit(&st) - 1);
         }
         struct lk_motion m;
         int src = lk_simulate(&p, NULL, &m, NULL);

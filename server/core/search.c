@@ -28,6 +28,7 @@
 #include <lapacke.h>
 
 #include "core/internal.h"
+#include "lk/rng.h"
 #include "lk/search.h"
 
 struct lk_search {
@@ -466,19 +467,6 @@ static double minimise(const struct lk_search *s, int a, int b, double q[4], dou
 
 /* ---------------------------------------------------------------- starts */
 
-static uint64_t splitmix(uint64_t *x)
-{
-    uint64_t z = (*x += 0x9E3779B97F4A7C15ull);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-    return z ^ (z >> 31);
-}
-
-static double uniform(uint64_t *x)
-{
-    return (double)(splitmix(x) >> 11) * (1.0 / 9007199254740992.0);
-}
-
 /* Local bounding box (normalised) of everything drawn or pinned on component c,
  * grown by 0.6 L. */
 static void local_box(const struct lk_search *s, int c, double box[4])
@@ -583,12 +571,12 @@ int lk_search_minima(const struct lk_search *s, int a, int b,
     for (int k = 0; k < starts; k++) {
         uint64_t st = opt->seed * 0x100000001B3ull ^ ((uint64_t)a << 40) ^ ((uint64_t)b << 20) ^
                       (uint64_t)k;
-        splitmix(&st);
+        lk_splitmix64(&st);
         double q[4];
-        q[0] = ba[0] + (ba[2] - ba[0]) * uniform(&st);
-        q[1] = ba[1] + (ba[3] - ba[1]) * uniform(&st);
-        q[2] = bb[0] + (bb[2] - bb[0]) * uniform(&st);
-        q[3] = bb[1] + (bb[3] - bb[1]) * uniform(&st);
+        q[0] = ba[0] + (ba[2] - ba[0]) * lk_splitmix64_unit(&st);
+        q[1] = ba[1] + (ba[3] - ba[1]) * lk_splitmix64_unit(&st);
+        q[2] = bb[0] + (bb[2] - bb[0]) * lk_splitmix64_unit(&st);
+        q[3] = bb[1] + (bb[3] - bb[1]) * lk_splitmix64_unit(&st);
         int iters = 0;
         double gn, f = minimise(s, a, b, q, opt->area_weight, 200, &iters, &gn);
         if (!isfinite(f) || gn > 1e-6)

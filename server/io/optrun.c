@@ -15,6 +15,7 @@
 #include "lk/candidates.h"
 #include "lk/cmaes.h"
 #include "lk/optrun.h"
+#include "lk/rng.h"
 
 void lk_optrun_defaults(struct lk_optrun_options *o)
 {
@@ -88,22 +89,13 @@ static void eval_population(struct pool *p, int threads)
 #define PROBE_N 16
 #define PROBE_MIN 1e-4
 
+/* A standard normal deviate by Box-Muller from two splitmix64 draws of `st`. */
 static double probe_normal(uint64_t *st)
 {
     double u1, u2;
     do {
-        *st += 0x9E3779B97F4A7C15ull;
-        uint64_t z = *st;
-        z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-        z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-        z ^= z >> 31;
-        u1 = (double)(z >> 11) * (1.0 / 9007199254740992.0);
-        *st += 0x9E3779B97F4A7C15ull;
-        z = *st;
-        z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-        z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-        z ^= z >> 31;
-        u2 = (double)(z >> 11) * (1.0 / 9007199254740992.0);
+        u1 = lk_splitmix64_unit(st);
+        u2 = lk_splitmix64_unit(st);
     } while (u1 <= 0);
     return sqrt(-2 * log(u1)) * cos(2 * M_PI * u2);
 }
