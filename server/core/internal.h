@@ -28,6 +28,21 @@ struct lk_search;
 double lk__search_objective(const struct lk_search *s, int a, int b, const double q[4],
                             double mu, double *g, double *H);
 
+/* ---------------------------------------------------------------- motion capture */
+
+/*
+ * Eigen decomposition of the symmetric 3x3 matrix `m` (row-major; LAPACK dsyev, no
+ * allocation): `val` ascending, the unit eigenvectors as the rows of `vec`. 0, or
+ * LK_ENOCONVERGE / LK_EINVAL when dsyev fails.
+ */
+int lk__sym_eigen3(const double m[9], double val[3], double vec[9]);
+
+/* Body coordinates of the `n` chain joints `chain` of `b` at every frame into `out`
+ * (n_frames x n x 3: forward, lateral, up; root position and heading removed; see
+ * mocap.c). 0 or LK_ENOMEM. */
+struct lk_bvh;
+int lk__bvh_body_coordinates(const struct lk_bvh *b, const int *chain, int n, double *out);
+
 /* ---------------------------------------------------------------- linear algebra */
 
 /*

@@ -9,6 +9,9 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include <lapacke.h>
+
+#include "core/internal.h"
 #include "lk/mocap.h"
 
 #define PI 3.14159265358979323846
@@ -128,61 +131,25 @@ static int normalize3(double v[3])
     return 0;
 }
 
-/* Eigen decomposition of a symmetric 3x3 matrix by Jacobi rotations: values ascending,
- * vectors as rows of `vec`. */
-static void sym_eigen3(const double m_in[9], double val[3], double vec[9])
+/*
+ * Eigen decomposition of a symmetric 3x3 matrix with LAPACK's dsyev: values ascending,
+ * vectors as rows of `vec`. Column-major with a fixed workspace, so that LAPACKE neither
+ * transposes nor allocates (a symmetric matrix reads the same in either order, and
+ * column-major eigenvectors come out as the rows we want).
+ */
+int lk__sym_eigen3(const double m[9], double val[3], double vec[9])
 {
-    double a[9], v[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
-    memcpy(a, m_in, sizeof a);
-    for (int sweep = 0; sweep < 50; sweep++) {
-        double off = fabs(a[1]) + fabs(a[2]) + fabs(a[5]);
-        if (off < 1e-15 * (fabs(a[0]) + fabs(a[4]) + fabs(a[8]) + 1e-300))
-            break;
-        for (int p = 0; p < 2; p++)
-            for (int q = p + 1; q < 3; q++) {
-                double apq = a[3 * p + q];
-                if (fabs(apq) < 1e-300)
-                    continue;
-                double theta = (a[3 * q + q] - a[3 * p + p]) / (2 * apq);
-                double t = (theta >= 0 ? 1 : -1) / (fabs(theta) + sqrt(theta * theta + 1));
-                double c = 1 / sqrt(t * t + 1), s = t * c;
-                for (int k = 0; k < 3; k++) { /* columns p, q of a */
-                    double akp = a[3 * k + p], akq = a[3 * k + q];
-                    a[3 * k + p] = c * akp - s * akq;
-                    a[3 * k + q] = s * akp + c * akq;
-                }
-                for (int k = 0; k < 3; k++) { /* rows p, q */
-                    double apk = a[3 * p + k], aqk = a[3 * q + k];
-                    a[3 * p + k] = c * apk - s * aqk;
-                    a[3 * q + k] = s * apk + c * aqk;
-                }
-                for (int k = 0; k < 3; k++) {
-                    double vkp = v[3 * k + p], vkq = v[3 * k + q];
-                    v[3 * k + p] = c * vkp - s * vkq;
-                    v[3 * k + q] = s * vkp + c * vkq;
-                }
-            }
-    }
-    int idx[3] = {0, 1, 2};
-    for (int i = 0; i < 3; i++)
-        for (int j = i + 1; j < 3; j++)
-            if (a[4 * idx[j]] < a[4 * idx[i]]) {
-                int t = idx[i];
-                idx[i] = idx[j];
-                idx[j] = t;
-            }
-    for (int i = 0; i < 3; i++) {
-        val[i] = a[4 * idx[i]];
-        for (int k = 0; k < 3; k++)
-            vec[3 * i + k] = v[3 * k + idx[i]];
-    }
+    double work[64];
+    memcpy(vec, m, 9 * sizeof *vec);
+    lapack_int info = LAPACKE_dsyev_work(LAPACK_COL_MAJOR, 'V', 'U', 3, vec, 3, val, work,
+                                         (lapack_int)(sizeof work / sizeof *work));
+    return info == 0 ? 0 : info < 0 ? LK_EINVAL : LK_ENOCONVERGE;
 }
 
 struct importer {
     const struct lk_bvh *b;
     int n; /* chain joints */
     int *chain;
-    int root;
     double *body; /* n_frames x n x 3: chain positions in body coordinates */
     double axes[3][3];
 };
@@ -192,20 +159,21 @@ struct importer {
  * relative to the root, with the heading (the yaw of the root's local +X, the lateral
  * axis, about world +Y) removed. Right-handed: forward = lateral x up.
  */
-static int body_coordinates(struct importer *im)
+int lk__bvh_body_coordinates(const struct lk_bvh *b, const int *chain, int n, double *out)
 {
-    const struct lk_bvh *b = im->b;
+    int root = chain[0];
+    while (b->joints[root].parent >= 0)
+        root = b->joints[root].parent;
     double *pos = malloc((size_t)b->n_joints * 3 * sizeof *pos);
     double *rot = malloc((size_t)b->n_joints * 9 * sizeof *rot);
-    im->body = malloc((size_t)b->n_frames * im->n * 3 * sizeof *im->body);
-    if (!pos || !rot || !im->body) {
+    if (!pos || !rot) {
         free(pos);
         free(rot);
         return LK_ENOMEM;
     }
     for (int f = 0; f < b->n_frames; f++) {
         lk_bvh_pose(b, f, pos, rot);
-        const double *rr = rot + 9 * im->root;
+        const double *rr = rot + 9 * root;
         double up[3] = {0, 1, 0};
         double lat[3] = {rr[0], 0, rr[6]}, fwd[3];
         if (normalize3(lat)) { /* root X vertical: use its Z as forward */
@@ -219,10 +187,10 @@ static int body_coordinates(struct importer *im)
             cross3(up, fwd, lat);
         }
         cross3(lat, up, fwd);
-        for (int i = 0; i < im->n; i++) {
-            const double *p = pos + 3 * im->chain[i], *r0 = pos + 3 * im->root;
+        for (int i = 0; i < n; i++) {
+            const double *p = pos + 3 * chain[i], *r0 = pos + 3 * root;
             double d[3] = {p[0] - r0[0], p[1] - r0[1], p[2] - r0[2]};
-            double *o = im->body + ((size_t)f * im->n + i) * 3;
+            double *o = out + ((size_t)f * n + i) * 3;
             o[0] = dot3(d, fwd);
             o[1] = dot3(d, lat);
             o[2] = dot3(d, up);
@@ -249,26 +217,33 @@ static void named_axes(enum lk_bvh_plane p, double ax[3][3])
     cross3(ax[0], ax[1], ax[2]);
 }
 
+/* Unit direction `u` of chain segment i -> i + 1 at frame f; -1 when it has no length. */
+static int direction(const struct importer *im, int f, int i, double u[3])
+{
+    const double *p = body_at(im, f, i), *q = body_at(im, f, i + 1);
+    for (int k = 0; k < 3; k++)
+        u[k] = q[k] - p[k];
+    return normalize3(u);
+}
+
 /*
  * Best-fit plane through the origin of the unit segment directions over frames
  * f0..f1: normal = eigenvector of the smallest eigenvalue of sum(u u^T). Oriented like
  * the nearest named plane, whose x axis projected into the plane is the new x axis.
- * Returns the out-of-plane share (smallest eigenvalue / trace).
+ * Returns 0, or LK_ENOCONVERGE when the eigen solver fails.
  */
-static double fit_plane(struct importer *im, int f0, int f1, double ax[3][3])
+static int fit_plane(const struct importer *im, int f0, int f1, double ax[3][3])
 {
-    double m[9] = {0}, val[3], vec[9];
+    double m[9] = {0}, val[3], vec[9], u[3];
     for (int f = f0; f <= f1; f++)
-        for (int i = 0; i + 1 < im->n; i++) {
-            const double *p = body_at(im, f, i), *q = body_at(im, f, i + 1);
-            double u[3] = {q[0] - p[0], q[1] - p[1], q[2] - p[2]};
-            if (normalize3(u))
-                continue;
-            for (int r = 0; r < 3; r++)
-                for (int c = 0; c < 3; c++)
-                    m[3 * r + c] += u[r] * u[c];
-        }
-    sym_eigen3(m, val, vec);
+        for (int i = 0; i + 1 < im->n; i++)
+            if (direction(im, f, i, u) == 0)
+                for (int r = 0; r < 3; r++)
+                    for (int c = 0; c < 3; c++)
+                        m[3 * r + c] += u[r] * u[c];
+    int rc = lk__sym_eigen3(m, val, vec);
+    if (rc)
+        return rc;
     double n[3] = {vec[0], vec[1], vec[2]};
     double best = -1;
     enum lk_bvh_plane near = LK_BVH_SAGITTAL;
@@ -299,24 +274,20 @@ static double fit_plane(struct importer *im, int f0, int f1, double ax[3][3])
     memcpy(ax[2], n, sizeof ax[2]);
     memcpy(ax[0], x, sizeof ax[0]);
     cross3(ax[2], ax[0], ax[1]);
-    double tr = val[0] + val[1] + val[2];
-    return tr > 0 ? fmax(val[0], 0) / tr : 0;
+    return 0;
 }
 
 /* Share of the segment-direction variance along the normal ax[2] over f0..f1. */
-static double out_of_plane(struct importer *im, int f0, int f1, double ax[3][3])
+static double out_of_plane(const struct importer *im, int f0, int f1, double ax[3][3])
 {
-    double num = 0, den = 0;
+    double num = 0, den = 0, u[3];
     for (int f = f0; f <= f1; f++)
-        for (int i = 0; i + 1 < im->n; i++) {
-            const double *p = body_at(im, f, i), *q = body_at(im, f, i + 1);
-            double u[3] = {q[0] - p[0], q[1] - p[1], q[2] - p[2]};
-            if (normalize3(u))
-                continue;
-            double d = dot3(u, ax[2]);
-            num += d * d;
-            den += 1;
-        }
+        for (int i = 0; i + 1 < im->n; i++)
+            if (direction(im, f, i, u) == 0) {
+                double d = dot3(u, ax[2]);
+                num += d * d;
+                den += 1;
+            }
     return den > 0 ? num / den : 0;
 }
 
@@ -691,9 +662,6 @@ int lk_bvh_import(const struct lk_bvh *b, const struct lk_bvh_import_options *op
             }
         }
     }
-    im.root = im.chain[0];
-    while (b->joints[im.root].parent >= 0)
-        im.root = b->joints[im.root].parent;
     int first = opt->first, last = opt->last;
     if (first >= 0) {
         if (last >= F || last - first + 1 < 4) {
@@ -708,7 +676,9 @@ int lk_bvh_import(const struct lk_bvh *b, const struct lk_bvh_import_options *op
                           "--cycle auto needs at least 12 frames, the file has %d", F);
         goto out;
     }
-    if ((rc = body_coordinates(&im))) {
+    im.body = malloc((size_t)F * im.n * 3 * sizeof *im.body);
+    if (!im.body || (rc = lk__bvh_body_coordinates(b, im.chain, im.n, im.body))) {
+        rc = LK_ENOMEM;
         lk_error_set(err, rc, -1, NULL, "out of memory");
         goto out;
     }
@@ -718,10 +688,11 @@ int lk_bvh_import(const struct lk_bvh *b, const struct lk_bvh_import_options *op
         rc = lk_error_set(err, LK_ENOMEM, -1, NULL, "out of memory");
         goto out;
     }
-    if (opt->plane == LK_BVH_AUTO)
-        fit_plane(&im, first >= 0 ? first : 0, first >= 0 ? last : F - 1, im.axes);
-    else
+    if (opt->plane != LK_BVH_AUTO)
         named_axes(opt->plane, im.axes);
+    else if ((rc = fit_plane(&im, first >= 0 ? first : 0, first >= 0 ? last : F - 1,
+                             im.axes)))
+        goto noplane;
     planar_angles(&im, rel);
     rep->autocorr_period = find_period(rel, F, nb, b->frame_time, &rep->autocorr_r);
     if (first < 0) {
@@ -752,7 +723,8 @@ int lk_bvh_import(const struct lk_bvh *b, const struct lk_bvh_import_options *op
         last = first + period - 1;
         rep->auto_cycle = 1;
         if (opt->plane == LK_BVH_AUTO) {
-            fit_plane(&im, first, last, im.axes);
+            if ((rc = fit_plane(&im, first, last, im.axes)))
+                goto noplane;
             planar_angles(&im, rel);
         }
     }
@@ -766,6 +738,9 @@ int lk_bvh_import(const struct lk_bvh *b, const struct lk_bvh_import_options *op
     memcpy(rep->axes, im.axes, sizeof im.axes);
     rep->out_of_plane = out_of_plane(&im, first, last, im.axes);
     rc = build(&im, opt, rel, first, P, out, rep, err);
+    goto out;
+noplane:
+    lk_error_set(err, rc, -1, NULL, "--plane auto: the best-fit plane cannot be computed");
 out:
     free(rel);
     free(im.body);
