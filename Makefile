@@ -29,6 +29,7 @@ BUILD   ?= build
 
 CORE_SRC   := $(wildcard server/core/*.c)
 IO_SRC     := $(wildcard server/io/*.c)
+RUN_SRC    := $(wildcard server/run/*.c)
 CLI_SRC    := $(wildcard server/cli/*.c)
 DAEMON_SRC := $(wildcard server/main.c server/http/*.c server/store/*.c server/jobs/*.c)
 UNIT_SRC   := $(wildcard tests/unit/*.c tests/unit/*/*.c)
@@ -38,6 +39,7 @@ obj = $(patsubst %.c,$(BUILD)/obj/%.o,$(1))
 
 LIBLK   := $(BUILD)/liblk.a
 LIBLKIO := $(BUILD)/liblkio.a
+LIBLKRUN := $(BUILD)/liblkrun.a
 LINKAGE := $(BUILD)/linkage
 DAEMON  := $(BUILD)/linkaged
 UNIT    := $(BUILD)/test_unit
@@ -46,7 +48,7 @@ PREFIX  ?= /usr/local
 
 .PHONY: all deps deps-test deps-bench run test check bench clean install test-slurm faults \
         fuzz test-install load soak
-all: deps $(LIBLK) $(LIBLKIO) $(LINKAGE) $(if $(DAEMON_SRC),$(DAEMON)) $(UNIT)
+all: deps $(LIBLK) $(LIBLKIO) $(LIBLKRUN) $(LINKAGE) $(if $(DAEMON_SRC),$(DAEMON)) $(UNIT)
 
 deps:
 	@docker/deps.sh build
@@ -65,19 +67,22 @@ $(LIBLK): $(call obj,$(CORE_SRC))
 $(LIBLKIO): $(call obj,$(IO_SRC))
 	@rm -f $@
 	ar rcs $@ $^
+$(LIBLKRUN): $(call obj,$(RUN_SRC))
+	@rm -f $@
+	ar rcs $@ $^
 
-$(LINKAGE): $(call obj,$(CLI_SRC)) $(LIBLKIO) $(LIBLK)
+$(LINKAGE): $(call obj,$(CLI_SRC)) $(LIBLKRUN) $(LIBLKIO) $(LIBLK)
 	$(CC) $(LDFLAGS) -o $@ $^ $(LDLIBS_IO) $(LDLIBS_CORE)
-$(DAEMON): $(call obj,$(DAEMON_SRC)) $(LIBLKIO) $(LIBLK)
+$(DAEMON): $(call obj,$(DAEMON_SRC)) $(LIBLKRUN) $(LIBLKIO) $(LIBLK)
 	$(CC) $(LDFLAGS) -o $@ $^ $(LDLIBS_D) $(LDLIBS_IO) $(LDLIBS_CORE)
 # Test-only daemon whose default SQLite VFS models the page cache and crashes on cue
 # (tests/faults/crashvfs.c, run by tests/faults/crash.sh).
-$(BUILD)/linkaged-crashvfs: $(call obj,$(DAEMON_SRC) tests/faults/crashvfs.c) $(LIBLKIO) $(LIBLK)
+$(BUILD)/linkaged-crashvfs: $(call obj,$(DAEMON_SRC) tests/faults/crashvfs.c) $(LIBLKRUN) $(LIBLKIO) $(LIBLK)
 	$(CC) $(LDFLAGS) -o $@ $^ $(LDLIBS_D) $(LDLIBS_IO) $(LDLIBS_CORE)
-$(UNIT): $(call obj,$(UNIT_SRC)) $(LIBLKIO) $(LIBLK)
+$(UNIT): $(call obj,$(UNIT_SRC)) $(LIBLKRUN) $(LIBLKIO) $(LIBLK)
 	$(CC) $(LDFLAGS) -o $@ $^ $(LDLIBS_IO) $(LDLIBS_CORE)
 
-$(BUILD)/bench_core: $(call obj,$(BENCH_SRC)) $(LIBLKIO) $(LIBLK)
+$(BUILD)/bench_core: $(call obj,$(BENCH_SRC)) $(LIBLKRUN) $(LIBLKIO) $(LIBLK)
 	$(CC) $(LDFLAGS) -o $@ $^ -lslvs $(LDLIBS_IO) $(LDLIBS_CORE)
 
 run: all
@@ -114,7 +119,7 @@ test-install:
 INJECT_WRAP := -Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc,--wrap=strdup \
                -Wl,--wrap=strndup,--wrap=pthread_create,--wrap=argon2id_hash_encoded
 ifeq ($(BUILD),build-inject)
-$(BUILD)/linkaged-inject: $(call obj,$(DAEMON_SRC) tests/faults/inject.c) $(LIBLKIO) $(LIBLK)
+$(BUILD)/linkaged-inject: $(call obj,$(DAEMON_SRC) tests/faults/inject.c) $(LIBLKRUN) $(LIBLKIO) $(LIBLK)
 	$(CC) $(LDFLAGS) $(INJECT_WRAP) -o $@ $^ $(LDLIBS_D) $(LDLIBS_IO) $(LDLIBS_CORE)
 else
 .PHONY: build-inject/linkaged-inject inject-clean
@@ -146,7 +151,7 @@ SYSCONFDIR ?= $(if $(filter /usr,$(PREFIX)),/etc,$(PREFIX)/etc)
 UNITDIR    ?= $(PREFIX)/lib/systemd/system
 
 # Programs, the front end, migrations, the systemd unit and a sample configuration.
-install: $(LIBLK) $(LIBLKIO) $(LINKAGE) $(if $(DAEMON_SRC),$(DAEMON))
+install: $(LIBLK) $(LIBLKIO) $(LIBLKRUN) $(LINKAGE) $(if $(DAEMON_SRC),$(DAEMON))
 	install -d $(DESTDIR)$(PREFIX)/bin $(DESTDIR)$(PREFIX)/share/linkage \
 	    $(DESTDIR)$(UNITDIR) $(DESTDIR)$(SYSCONFDIR)/linkage
 	install -m 755 $(LINKAGE) $(DESTDIR)$(PREFIX)/bin/

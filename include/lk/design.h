@@ -1,8 +1,8 @@
 /*
- * Automatic topology design (liblkio): replace every joint motor of an input character
- * by a link, choosing the order and the candidates by a beam search on the final motion
- * error, and return a valid mechanism driven by the phase driver alone (and any cranks
- * geared to it).
+ * Automatic topology design as the programs run it (run layer, liblkrun.a): the core's
+ * beam search (lk/design_beam.h) with the threaded candidate search (lk/candidates.h)
+ * plugged in. Replaces every joint motor of an input character by a link and returns a
+ * valid mechanism driven by the phase driver alone (and any cranks geared to it).
  *
  * Thread-safety: safe from any thread on distinct arguments; uses `threads` workers of
  * its own per candidate search. Deterministic for a given seed, whatever `threads`.
@@ -10,6 +10,7 @@
 #ifndef LK_DESIGN_H
 #define LK_DESIGN_H
 
+#include "lk/design_beam.h"
 #include "lk/search.h"
 
 struct lk_design_options {
@@ -22,19 +23,11 @@ struct lk_design_options {
     void *progress_ctx;
 };
 
-struct lk_design_result {
-    struct lk_assembly assembly;
-    int steps;
-    double marker_rms, sigma_min_min;
-    char *log; /* one line per step of the chosen design */
-};
-
 void lk_design_defaults(struct lk_design_options *o);
 
 /* Run the loop on `input`. 0 or a negative code with `err`. Release with
- * lk_design_result_release(). */
+ * lk_design_result_release() (lk/design_beam.h). */
 int lk_design_auto(const struct lk_assembly *input, const struct lk_design_options *opt,
                    struct lk_design_result *res, struct lk_error *err);
-void lk_design_result_release(struct lk_design_result *r);
 
 #endif

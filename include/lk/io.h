@@ -1,7 +1,8 @@
 /*
- * JSON in and out: the linkage-assembly document (shared FORMAT.md) and the
- * linkage-motion document, with jansson. This layer (liblkio.a) sits between the core
- * (liblk.a, no I/O) and the programs: the `linkage` command and the `linkaged` daemon.
+ * JSON in and out (io layer, liblkio.a): the linkage-assembly document (shared
+ * FORMAT.md), the linkage-motion document and candidate lists, with jansson. This layer
+ * sits on the core (liblk.a, no I/O); the run layer (liblkrun.a: threads and runs) and
+ * the programs, the `linkage` command and the `linkaged` daemon, sit on it.
  *
  * Reading validates everything and reports the first problem with its JSON path
  * ("$.pins[2].b: unknown component 'shinn'"); unknown fields are kept in the assembly's
@@ -14,8 +15,10 @@
 
 #include <jansson.h>
 #include <stddef.h>
+#include <stdint.h>
 
 #include "lk/assembly.h"
+#include "lk/search.h"
 #include "lk/solve.h"
 
 /* Largest document the readers accept, bytes. */
@@ -50,6 +53,16 @@ char *lk_io_write_assembly(const struct lk_assembly *a);
 /* The linkage-motion document for a simulation of `a` (caller decrefs), or NULL as for
  * lk_io_assembly_to_json(). */
 json_t *lk_io_motion_to_json(const struct lk_assembly *a, const struct lk_motion *m);
+
+/* One candidate / a ranked list (lk/search.h) as JSON, ids from `src`, the assembly
+ * searched; with each candidate's assembly and motion when asked (caller decrefs). */
+json_t *lk_candidate_to_json(const struct lk_assembly *src, const struct lk_candidate *c,
+                             int with_assembly, int with_motion);
+json_t *lk_candidates_to_json(const struct lk_assembly *src, const struct lk_candidates *c,
+                              int with_assembly, int with_motion);
+
+/* FNV-1a hash of the assembly's canonical text: says which assembly a list belongs to. */
+uint64_t lk_assembly_fingerprint(const struct lk_assembly *a);
 
 /*
  * Parse JSON text with the readers' limits (size, nesting depth, duplicate keys,

@@ -1,5 +1,5 @@
 /*
- * A global optimization run as the programs drive it (liblkio): CMA-ES (lk/cmaes.h) over
+ * A global optimization run as the programs drive it (run layer, liblkrun.a): CMA-ES (lk/cmaes.h) over
  * a mechanism's design space (lk/optimize.h), the population evaluated on `threads`
  * worker threads with an evaluator each, progress reported and the optimizer state
  * checkpointed every generation, resumable from a checkpoint with a bit-identical

@@ -89,6 +89,19 @@ int lk_search_validate(const struct lk_search *s, const struct lk_minimum *m,
 
 void lk_candidate_release(struct lk_candidate *c);
 
+/* A ranked list of candidates for one motor, as a candidate search returns it (the
+ * threaded search of lk/candidates.h, the auto-design callback of lk/beam.h). */
+struct lk_candidates {
+    int n;       /* items kept (at most `count`), best first */
+    int minima;  /* distinct minima found over all pairs */
+    int valid;   /* how many of those validated */
+    int pairs;   /* pairs searched */
+    struct lk_candidate *items;
+};
+
+/* Release every item and the array; `c` is left empty. */
+void lk_candidates_release(struct lk_candidates *c);
+
 /* Ranking: valid first, then marker_rms, state_rms, larger sigma_min_min; qsort order. */
 int lk_candidate_compare(const void *x, const void *y);
 

@@ -757,6 +757,14 @@ int lk_search_validate(const struct lk_search *s, const struct lk_minimum *mn,
     return 0;
 }
 
+void lk_candidates_release(struct lk_candidates *c)
+{
+    for (int i = 0; i < c->n; i++)
+        lk_candidate_release(&c->items[i]);
+    free(c->items);
+    memset(c, 0, sizeof *c);
+}
+
 int lk_candidate_compare(const void *x, const void *y)
 {
     const struct lk_candidate *p = x, *q = y;

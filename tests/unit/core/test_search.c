@@ -1,5 +1,5 @@
 /*
- * Tests of topology design (server/core/search.c, server/io/candidates.c): derivatives of
+ * Tests of topology design (server/core/search.c, server/run/candidates.c): derivatives of
  * the candidate objective, recovery of an exact rigid link, invariance, re-simulation of
  * candidates from their own files, thread-independence, pair rules, auxiliary dyads.
  */

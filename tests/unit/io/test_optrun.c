@@ -1,5 +1,5 @@
 /*
- * Tests of global optimization (server/core/objective.c, server/io/optrun.c): the design
+ * Tests of global optimization (server/core/objective.c, server/run/optrun.c): the design
  * space, the objective at an exact design, recovery of a perturbed design, independence
  * from the number of threads, and a bit-identical continuation from a checkpoint.
  */

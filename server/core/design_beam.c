@@ -1,15 +1,16 @@
 /*
- * Automatic topology design (beyond the paper): the "remove one motor, add a link" loop
- * without a designer, as a beam search over which motor to replace next and which
- * candidate to take, ranked by the final motion error against the input.
+ * Automatic topology design (beyond the paper), the search itself (core): the "remove
+ * one motor, add a link" loop without a designer, as a beam search over which motor to
+ * replace next and which candidate to take, ranked by the final motion error against the
+ * input. The candidates come from the caller's search (include/lk/design_beam.h); the
+ * run layer's lk_design_auto() plugs in the threaded one.
  */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
-#include "lk/candidates.h"
-#include "lk/design.h"
+#include "lk/design_beam.h"
 
 struct node {
     struct lk_assembly a;
@@ -46,20 +47,9 @@ static char *append_line(const char *log, const char *line)
     return out;
 }
 
-void lk_design_defaults(struct lk_design_options *o)
-{
-    o->beam = 3;
-    o->per_motor = 3;
-    o->threads = 1;
-    lk_search_defaults(&o->search);
-    o->search.starts = 12;
-    o->search.max_per_pair = 4;
-    o->progress = NULL;
-    o->progress_ctx = NULL;
-}
-
-int lk_design_auto(const struct lk_assembly *input, const struct lk_design_options *opt,
-                   struct lk_design_result *res, struct lk_error *err)
+int lk_design_beam(const struct lk_assembly *input, const struct lk_design_beam_options *opt,
+                   const struct lk_design_searcher *search, struct lk_design_result *res,
+                   struct lk_error *err)
 {
     memset(res, 0, sizeof *res);
     lk_error_clear(err);
@@ -114,9 +104,7 @@ int lk_design_auto(const struct lk_assembly *input, const struct lk_design_optio
                 if (e->a.motors[m].kind != LK_MOTOR_ANGLES)
                     continue;
                 struct lk_candidates cs;
-                struct lk_error cerr;
-                int src = lk_candidates_search(&e->a, m, -1, -1, &opt->search, opt->threads,
-                                               K, &cs, &cerr);
+                int src = search->search(search->ctx, &e->a, m, K, &cs);
                 if (src == LK_ENOMEM) {
                     free(next);
                     goto nomem;

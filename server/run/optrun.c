@@ -1,7 +1,13 @@
 /*
  * Global optimization runs: CMA-ES ask and tell, the population spread over worker
- * threads (one evaluator each, rows handed out by an atomic counter, so the values do not
- * depend on which thread computed them), progress and a checkpoint per generation.
+ * threads, progress and a checkpoint per generation.
+ *
+ * DESIGN
+ *  - Threads: per generation the caller's thread and up to 63 more, started and joined
+ *    within eval_population(); one evaluator each, rows handed out by an atomic counter,
+ *    so the values do not depend on which thread computed them.
+ *  - The callbacks (progress, checkpoint) run on the caller's thread, between
+ *    generations.
  *
  * Checkpoint blob: "LKOR" magic, version, the fingerprint of the mechanism and the
  * dimension, the best terms so far, then the CMA-ES state blob (lk_cmaes_save()).
@@ -12,8 +18,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "lk/candidates.h"
 #include "lk/cmaes.h"
+#include "lk/io.h"
 #include "lk/optrun.h"
 #include "lk/rng.h"
 

@@ -1,17 +1,21 @@
 /*
  * Candidate search as the programs run it: the pairs of one motor (or the one pair the
  * designer chose) spread over worker threads, each pair's minima validated, the results
- * merged in pair order and ranked, and the list written as JSON. The core search is
- * single-threaded and read-only during the run (lk/search.h), so any number of threads
- * gives the same candidates for the same seed.
+ * merged in pair order and ranked. The core search is single-threaded and read-only
+ * during the run (lk/search.h), so any number of threads gives the same candidates for
+ * the same seed. The list as JSON is io's (server/io/candidates_json.c).
+ *
+ * DESIGN
+ *  - Threads: the caller's thread and up to 63 more, started and joined within
+ *    lk_candidates_search(); they take pairs from a counter under one mutex.
+ *  - Each pair's results go to its own slot, merged in pair order after the join, so
+ *    the list does not depend on which thread searched which pair.
  */
-#include <math.h>
 #include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "lk/candidates.h"
-#include "lk/io.h"
 
 struct pair_result {
     struct lk_candidate *c;
@@ -64,14 +68,6 @@ static void *worker(void *arg)
             return NULL;
         run_pair(w, k);
     }
-}
-
-void lk_candidates_release(struct lk_candidates *c)
-{
-    for (int i = 0; i < c->n; i++)
-        lk_candidate_release(&c->items[i]);
-    free(c->items);
-    memset(c, 0, sizeof *c);
 }
 
 int lk_candidates_search(const struct lk_assembly *a, int motor, int ca, int cb,
@@ -170,65 +166,4 @@ out:
     free(pairs);
     lk_search_free(s);
     return rc;
-}
-
-/* ---------------------------------------------------------------- JSON */
-
-static json_t *num(double x)
-{
-    return isfinite(x) ? json_real(x) : json_null();
-}
-
-static json_t *pair(const double v[2])
-{
-    return json_pack("[oo]", num(v[0]), num(v[1]));
-}
-
-json_t *lk_candidate_to_json(const struct lk_assembly *src, const struct lk_candidate *c,
-                             int with_assembly, int with_motion)
-{
-    json_t *o = json_object();
-    if (!o)
-        return NULL;
-    json_object_set_new(o, "motor", json_string(src->motors[c->motor].id));
-    json_object_set_new(o, "a", json_string(src->comps[c->min.a].id));
-    json_object_set_new(o, "b", json_string(src->comps[c->min.b].id));
-    json_object_set_new(o, "qa", pair(c->min.qa));
-    json_object_set_new(o, "qb", pair(c->min.qb));
-    json_object_set_new(o, "length", num(c->min.length));
-    json_object_set_new(o, "variance", num(c->min.variance));
-    json_object_set_new(o, "valid", json_boolean(c->valid));
-    if (!c->valid)
-        json_object_set_new(o, "reason", json_string(c->reason));
-    json_object_set_new(o, "marker_rms", c->valid ? num(c->marker_rms) : json_null());
-    json_object_set_new(o, "marker_max", c->valid ? num(c->marker_max) : json_null());
-    json_object_set_new(o, "state_rms", c->valid ? num(c->state_rms) : json_null());
-    json_object_set_new(o, "sigma_min_min", c->valid ? num(c->sigma_min_min) : json_null());
-    if (with_motion && c->motion.solved > 0)
-        json_object_set_new(o, "motion", lk_io_motion_to_json(&c->assembly, &c->motion));
-    if (with_assembly && c->assembly.n_comps > 0)
-        json_object_set_new(o, "assembly", lk_io_assembly_to_json(&c->assembly));
-    return o;
-}
-
-json_t *lk_candidates_to_json(const struct lk_assembly *src, const struct lk_candidates *c,
-                              int with_assembly, int with_motion)
-{
-    json_t *arr = json_array();
-    for (int i = 0; arr && i < c->n; i++)
-        json_array_append_new(arr, lk_candidate_to_json(src, &c->items[i], with_assembly,
-                                                        with_motion));
-    return arr;
-}
-
-uint64_t lk_assembly_fingerprint(const struct lk_assembly *a)
-{
-    char *text = lk_io_write_assembly(a);
-    uint64_t h = 1469598103934665603ull;
-    for (const char *p = text; p && *p; p++) {
-        h ^= (unsigned char)*p;
-        h *= 1099511628211ull;
-    }
-    free(text);
-    return h;
 }
