@@ -18,6 +18,7 @@
 #include <stdint.h>
 
 #include "lk/assembly.h"
+#include "lk/optimize.h"
 #include "lk/search.h"
 #include "lk/solve.h"
 
@@ -63,6 +64,19 @@ json_t *lk_candidates_to_json(const struct lk_assembly *src, const struct lk_can
 
 /* FNV-1a hash of the assembly's canonical text: says which assembly a list belongs to. */
 uint64_t lk_assembly_fingerprint(const struct lk_assembly *a);
+
+/*
+ * Optimization runs (lk/optimize.h) as JSON, caller decrefs (NULL when out of memory); a
+ * number that is not finite is written as null. The terms: {total, marker, state, joint,
+ * singular, valid}. One generation, as a job's "progress": {generation, evaluations,
+ * best, mean, sigma, marker_rms, sigma_min_min, terms}. A finished job's summary:
+ * {kind: "optimize", job, evaluations, seed, stop, before, after, marker_rms_before,
+ * marker_rms_after, sigma_min_min_before, sigma_min_min_after}.
+ */
+json_t *lk_io_terms_to_json(const struct lk_objective_terms *t);
+json_t *lk_io_optrun_progress_to_json(const struct lk_optrun_progress *p);
+json_t *lk_io_optrun_summary_to_json(const struct lk_optrun_result *r, long long job,
+                                     long long seed);
 
 /*
  * Parse JSON text with the readers' limits (size, nesting depth, duplicate keys,

@@ -115,4 +115,32 @@ struct lk_robustness {
 int lk_robustness(const struct lk_assembly *a, double tol, double flip, int trials,
                   unsigned long long seed, struct lk_robustness *out, struct lk_error *err);
 
+/* ---------------------------------------------------------------- runs
+ * The records of an optimization run. The runner, with its threads, is the run layer's
+ * lk_optrun() (lk/optrun.h); io writes the records as JSON (lk/io.h). */
+
+/* One generation. */
+struct lk_optrun_progress {
+    long long generation, evaluations;
+    double best, mean;             /* objective of the best so far, population mean */
+    struct lk_objective_terms terms; /* of the best so far */
+    double sigma;                  /* CMA-ES step size */
+    /* This generation's checkpoint, the blob `checkpoint` gets (borrowed for the call),
+     * or NULL when it could not be made: then the previous one stands. */
+    const void *checkpoint;
+    size_t checkpoint_len;
+};
+
+/* A finished run. */
+struct lk_optrun_result {
+    struct lk_assembly assembly; /* the optimized mechanism */
+    struct lk_objective_terms before, after;
+    long long evaluations, generations;
+    const char *stop; /* static: why it stopped ("maxevals", "canceled", ...) */
+    int canceled;
+};
+
+/* Frees the result's contents, not `r`. */
+void lk_optrun_result_release(struct lk_optrun_result *r);
+
 #endif

@@ -1,9 +1,11 @@
 /*
- * A global optimization run as the programs drive it (run layer, liblkrun.a): CMA-ES (lk/cmaes.h) over
- * a mechanism's design space (lk/optimize.h), the population evaluated on `threads`
- * worker threads with an evaluator each, progress reported and the optimizer state
- * checkpointed every generation, resumable from a checkpoint with a bit-identical
- * continuation. The same seed gives the same result whatever the number of threads.
+ * A global optimization run as the programs drive it (run layer, liblkrun.a): CMA-ES
+ * (lk/cmaes.h) over a mechanism's design space (lk/optimize.h), the population evaluated
+ * on `threads` worker threads with an evaluator each, progress reported and the optimizer
+ * state checkpointed every generation, resumable from a checkpoint with a bit-identical
+ * continuation. The same seed gives the same result whatever the number of threads. The
+ * records of a run (struct lk_optrun_progress, struct lk_optrun_result) are the core's
+ * (lk/optimize.h), so that io can write them (lk/io.h).
  *
  * Thread-safety: safe from any thread on distinct arguments; starts and joins its own
  * workers within lk_optrun(). The callbacks run on the calling thread.
@@ -16,13 +18,6 @@
 
 #include "lk/optimize.h"
 
-struct lk_optrun_progress {
-    long long generation, evaluations;
-    double best, mean;             /* objective of the best so far, population mean */
-    struct lk_objective_terms terms; /* of the best so far */
-    double sigma;                  /* CMA-ES step size */
-};
-
 struct lk_optrun_options {
     long long evals;   /* evaluation budget (default 2000) */
     uint64_t seed;
@@ -30,21 +25,14 @@ struct lk_optrun_options {
     double sigma0;     /* in units of L0 (default 0.05) */
     int lambda;        /* 0: CMA-ES default */
     struct lk_objective_weights weights;
-    /* Per generation; return non-zero to stop after it (like a cancel). */
+    /* Per generation, with its checkpoint; return non-zero to stop after it (like a
+     * cancel). */
     int (*progress)(void *ctx, const struct lk_optrun_progress *p);
-    /* Per generation: the checkpoint blob (borrowed for the call). */
+    /* Per generation, before `progress`: the checkpoint blob (borrowed for the call). */
     void (*checkpoint)(void *ctx, const void *blob, size_t n);
     void *ctx;
     const void *resume; /* a blob from `checkpoint`, or NULL */
     size_t resume_len;
-};
-
-struct lk_optrun_result {
-    struct lk_assembly assembly; /* the optimized mechanism */
-    struct lk_objective_terms before, after;
-    long long evaluations, generations;
-    const char *stop; /* static: why it stopped ("maxevals", "canceled", ...) */
-    int canceled;
 };
 
 void lk_optrun_defaults(struct lk_optrun_options *o);
@@ -52,11 +40,11 @@ void lk_optrun_defaults(struct lk_optrun_options *o);
 /*
  * Optimize `mech` against `target` (the mechanism's own target when NULL). Returns 0, or
  * a negative code with `err` (nothing to optimize, a checkpoint that does not belong to
- * this mechanism, LK_ENOMEM). Release the result with lk_optrun_result_release().
+ * this mechanism, LK_ENOMEM). The progress and the result are the core's records
+ * (lk/optimize.h); release the result with lk_optrun_result_release().
  */
 int lk_optrun(const struct lk_assembly *mech, const struct lk_target *target,
               const struct lk_optrun_options *opt, struct lk_optrun_result *res,
               struct lk_error *err);
-void lk_optrun_result_release(struct lk_optrun_result *r);
 
 #endif

@@ -300,8 +300,6 @@ struct run {
     const char *token;
     long long job, lease;
     int retry_for;
-    void *blob; /* the last checkpoint */
-    size_t blob_len;
     const char *stop; /* why the run stopped early: "cancel", "pause", "lost", "api" */
     char why[320];
 };
@@ -358,18 +356,6 @@ static int call(struct run *r, const char *method, const char *path, json_t *bod
     }
 }
 
-static json_t *num(double x)
-{
-    return isfinite(x) ? json_real(x) : json_null();
-}
-
-static json_t *terms_json(const struct lk_objective_terms *t)
-{
-    return json_pack("{s:f,s:f,s:f,s:f,s:f,s:b}", "total", t->total, "marker", t->marker,
-                     "state", t->state, "joint", t->joint, "singular", t->singular,
-                     "valid", t->valid);
-}
-
 /* The error message of an API answer, or a stand-in. */
 static const char *api_message(json_t *ans)
 {
@@ -378,28 +364,14 @@ static const char *api_message(json_t *ans)
     return m ? m : "(no message)";
 }
 
-static void on_checkpoint(void *ctx, const void *blob, size_t n)
-{
-    struct run *r = ctx;
-    void *copy = malloc(n);
-    if (!copy)
-        return; /* keep the previous one */
-    memcpy(copy, blob, n);
-    free(r->blob);
-    r->blob = copy;
-    r->blob_len = n;
-}
-
 /* After every generation: post progress and checkpoint; stop when told to. */
 static int on_progress(void *ctx, const struct lk_optrun_progress *p)
 {
     struct run *r = ctx;
-    char *ck = lk_io_base64_encode(r->blob ? r->blob : (void *)"", r->blob ? r->blob_len : 0);
-    json_t *prog = json_pack(
-        "{s:I,s:I,s:o,s:o,s:o,s:o,s:o,s:o}", "generation", (json_int_t)p->generation,
-        "evaluations", (json_int_t)p->evaluations, "best", num(p->best), "mean",
-        num(p->mean), "sigma", num(p->sigma), "marker_rms", num(p->terms.marker_rms),
-        "sigma_min_min", num(p->terms.sigma_min_min), "terms", terms_json(&p->terms));
+    /* No checkpoint this generation: "" keeps the previous one. */
+    char *ck = lk_io_base64_encode(p->checkpoint ? p->checkpoint : (const void *)"",
+                                   p->checkpoint ? p->checkpoint_len : 0);
+    json_t *prog = lk_io_optrun_progress_to_json(p);
     json_t *body = ck && prog
                        ? json_pack("{s:I, s:o, s:s}", "lease", (json_int_t)r->lease,
                                    "progress", prog, "checkpoint", ck)
@@ -574,14 +546,12 @@ static int run_job(int argc, char **argv)
     opt.seed = (uint64_t)seed;
     opt.threads = (int)threads; /* the result does not depend on it */
     opt.progress = on_progress;
-    opt.checkpoint = on_checkpoint;
     opt.ctx = &r;
     opt.resume = resume;
     opt.resume_len = resume_len;
     struct lk_optrun_result res;
     rc = lk_optrun(&a, NULL, &opt, &res, &err);
     free(resume);
-    free(r.blob);
     lk_assembly_release(&a);
     if (rc != 0)
         return post_result(&r, NULL, NULL, err.text[0] ? err.text : lk_strerror(rc));
@@ -600,13 +570,7 @@ static int run_job(int argc, char **argv)
         return CLI_OK;
     }
     json_t *out = lk_io_assembly_to_json(&res.assembly);
-    json_t *sum = json_pack(
-        "{s:s,s:I,s:I,s:I,s:s,s:o,s:o,s:o,s:o,s:o,s:o}", "kind", "optimize", "job",
-        (json_int_t)job, "evaluations", (json_int_t)res.evaluations, "seed", seed, "stop",
-        res.stop, "before", terms_json(&res.before), "after", terms_json(&res.after),
-        "marker_rms_before", num(res.before.marker_rms), "marker_rms_after",
-        num(res.after.marker_rms), "sigma_min_min_before", num(res.before.sigma_min_min),
-        "sigma_min_min_after", num(res.after.sigma_min_min));
+    json_t *sum = lk_io_optrun_summary_to_json(&res, job, (long long)seed);
     lk_optrun_result_release(&res);
     if (!out || !sum) {
         json_decref(out);

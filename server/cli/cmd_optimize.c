@@ -51,18 +51,6 @@ static void checkpoint(void *ctx, const void *blob, size_t n)
         c->write_failed = 1;
 }
 
-static json_t *terms_json(const struct lk_objective_terms *t)
-{
-    json_t *o = json_object();
-    json_object_set_new(o, "total", json_real(t->total));
-    json_object_set_new(o, "marker", json_real(t->marker));
-    json_object_set_new(o, "state", json_real(t->state));
-    json_object_set_new(o, "joint", json_real(t->joint));
-    json_object_set_new(o, "singular", json_real(t->singular));
-    json_object_set_new(o, "valid", json_boolean(t->valid));
-    return o;
-}
-
 static json_t *num(double x)
 {
     return isfinite(x) ? json_real(x) : json_null();
@@ -203,8 +191,8 @@ static int run_optimize(int argc, char **argv)
     free(text);
     if (!rc) {
         json_t *o = json_object();
-        json_object_set_new(o, "before", terms_json(&res.before));
-        json_object_set_new(o, "after", terms_json(&res.after));
+        json_object_set_new(o, "before", lk_io_terms_to_json(&res.before));
+        json_object_set_new(o, "after", lk_io_terms_to_json(&res.after));
         json_object_set_new(o, "marker_rms_before", num(res.before.marker_rms));
         json_object_set_new(o, "marker_rms_after", num(res.after.marker_rms));
         json_object_set_new(o, "sigma_min_min_before", num(res.before.sigma_min_min));

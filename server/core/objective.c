@@ -414,3 +414,11 @@ int lk_robustness(const struct lk_assembly *a, double tol, double flip, int tria
     lk_motion_release(&ref);
     return rc;
 }
+
+/* ---------------------------------------------------------------- runs */
+
+void lk_optrun_result_release(struct lk_optrun_result *r)
+{
+    lk_assembly_release(&r->assembly);
+    memset(r, 0, sizeof *r);
+}

@@ -57,8 +57,6 @@ struct job_run {
     uv_work_t req;
     struct job_pool *pool;
     int64_t job, token;
-    void *blob; /* last checkpoint from the optimizer */
-    size_t blob_len;
     char *progress; /* last progress written (JSON text), for its history */
     int lost, cancel, pause, shutdown;
 };
@@ -97,18 +95,6 @@ void job_log(const char *level, const char *fmt, ...)
 
 /* ---------------------------------------------------------------- one run */
 
-static json_t *terms_json(const struct lk_objective_terms *t)
-{
-    return json_pack("{s:f,s:f,s:f,s:f,s:f,s:b}", "total", t->total, "marker", t->marker,
-                     "state", t->state, "joint", t->joint, "singular", t->singular, "valid",
-                     t->valid);
-}
-
-static json_t *num(double x)
-{
-    return isfinite(x) ? json_real(x) : json_null();
-}
-
 /* At most this many points in a job's progress history; older halves are thinned. */
 #define HISTORY_MAX 400
 
@@ -143,15 +129,11 @@ char *job_progress_text(const json_t *progress, const char *previous)
 static int on_progress(void *ctx, const struct lk_optrun_progress *p)
 {
     struct job_run *r = ctx;
-    json_t *o = json_pack("{s:I,s:I,s:o,s:o,s:o,s:o,s:o,s:o}", "generation",
-                          (json_int_t)p->generation, "evaluations", (json_int_t)p->evaluations,
-                          "best", num(p->best), "mean", num(p->mean), "sigma", num(p->sigma),
-                          "marker_rms", num(p->terms.marker_rms), "sigma_min_min",
-                          num(p->terms.sigma_min_min), "terms", terms_json(&p->terms));
+    json_t *o = lk_io_optrun_progress_to_json(p);
     char *text = o ? job_progress_text(o, r->progress) : NULL;
     json_decref(o);
     int cancel = 0, pause = 0;
-    int rc = text ? store_job_progress(r->job, r->token, text, r->blob, r->blob_len,
+    int rc = text ? store_job_progress(r->job, r->token, text, p->checkpoint, p->checkpoint_len,
                                        (int64_t)time(NULL), LEASE_S, &cancel, &pause)
                   : STORE_ERROR;
     free(r->progress);
@@ -164,18 +146,6 @@ static int on_progress(void *ctx, const struct lk_optrun_progress *p)
     r->pause = pause;
     r->shutdown = atomic_load(&r->pool->stopping);
     return cancel || pause || r->shutdown;
-}
-
-static void on_checkpoint(void *ctx, const void *blob, size_t n)
-{
-    struct job_run *r = ctx;
-    void *copy = malloc(n);
-    if (!copy)
-        return; /* keep the previous one */
-    memcpy(copy, blob, n);
-    free(r->blob);
-    r->blob = copy;
-    r->blob_len = n;
 }
 
 static void finish(struct job_run *r, const char *state, const char *error,
@@ -225,7 +195,6 @@ static void work(uv_work_t *req)
     opt.seed = (uint64_t)j.seed;
     opt.threads = 1; /* the pool's workers are the parallelism */
     opt.progress = on_progress;
-    opt.checkpoint = on_checkpoint;
     opt.ctx = r;
     opt.resume = j.checkpoint;
     opt.resume_len = j.checkpoint_len;
@@ -244,15 +213,7 @@ static void work(uv_work_t *req)
         finish(r, "queued", NULL, NULL, NULL);
     } else {
         char *text = lk_io_write_assembly(&res.assembly);
-        json_t *sum = json_pack("{s:s,s:I,s:I,s:I,s:s,s:o,s:o,s:o,s:o,s:o,s:o}", "kind",
-                                "optimize", "job", (json_int_t)r->job, "evaluations",
-                                (json_int_t)res.evaluations, "seed", (json_int_t)j.seed,
-                                "stop", res.stop, "before", terms_json(&res.before), "after",
-                                terms_json(&res.after), "marker_rms_before",
-                                num(res.before.marker_rms), "marker_rms_after",
-                                num(res.after.marker_rms), "sigma_min_min_before",
-                                num(res.before.sigma_min_min), "sigma_min_min_after",
-                                num(res.after.sigma_min_min));
+        json_t *sum = lk_io_optrun_summary_to_json(&res, r->job, j.seed);
         char *stext = sum ? json_dumps(sum, JSON_COMPACT | JSON_PRESERVE_ORDER) : NULL;
         if (text && stext)
             finish(r, "done", NULL, text, stext);
@@ -278,7 +239,6 @@ static void after_work(uv_work_t *req, int status)
     (void)status;
     struct job_run *r = req->data;
     struct job_pool *p = r->pool;
-    free(r->blob);
     free(r->progress);
     free(r);
     p->running--;

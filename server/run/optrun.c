@@ -33,12 +33,6 @@ void lk_optrun_defaults(struct lk_optrun_options *o)
     lk_objective_defaults(&o->weights);
 }
 
-void lk_optrun_result_release(struct lk_optrun_result *r)
-{
-    lk_assembly_release(&r->assembly);
-    memset(r, 0, sizeof *r);
-}
-
 struct pool {
     struct lk_evaluator **ev;
     const double *pop;
@@ -277,24 +271,34 @@ int lk_optrun(const struct lk_assembly *mech, const struct lk_target *target,
         }
         if ((rc = lk_cmaes_tell(&cm, pool.fit)) != 0 && rc != LK_ENOMEM)
             break;
-        if (opt->checkpoint) {
+        const void *ck = NULL;
+        size_t ck_len = 0;
+        if (opt->checkpoint || opt->progress) {
             size_t bn = sizeof(struct blob_head) + lk_cmaes_state_size(&cm);
             void *nb = realloc(blob, bn);
-            if (!nb)
+            if (!nb && opt->checkpoint)
                 goto nomem;
-            blob = nb;
-            struct blob_head h = {.magic = MAGIC, .version = 1, .fingerprint = fp, .dim = n,
-                                  .best = best};
-            memcpy(blob, &h, sizeof h);
-            if (lk_cmaes_save(&cm, (char *)blob + sizeof h, bn - sizeof h) == 0)
-                opt->checkpoint(opt->ctx, blob, bn);
+            if (nb) {
+                blob = nb;
+                struct blob_head h = {.magic = MAGIC, .version = 1, .fingerprint = fp,
+                                      .dim = n, .best = best};
+                memcpy(blob, &h, sizeof h);
+                if (lk_cmaes_save(&cm, (char *)blob + sizeof h, bn - sizeof h) == 0) {
+                    ck = blob;
+                    ck_len = bn;
+                }
+            }
+            if (ck && opt->checkpoint)
+                opt->checkpoint(opt->ctx, ck, ck_len);
         }
         struct lk_optrun_progress pr = {.generation = lk_cmaes_generation(&cm),
                                         .evaluations = lk_cmaes_evaluations(&cm),
                                         .best = best.total,
                                         .mean = mean,
                                         .terms = best,
-                                        .sigma = lk_cmaes_sigma(&cm)};
+                                        .sigma = lk_cmaes_sigma(&cm),
+                                        .checkpoint = ck,
+                                        .checkpoint_len = ck_len};
         if (opt->progress && opt->progress(opt->ctx, &pr)) {
             res->canceled = 1;
             break;

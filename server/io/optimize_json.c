@@ -1,0 +1,43 @@
+/*
+ * Optimization runs as JSON (io layer): the objective terms, one generation's progress
+ * and a finished job's summary, the documents the daemon's workers store and the batch
+ * runs post (docs/API.md, the job's "progress" and the result step's "summary"). One
+ * writer for both, so that a job reads the same whichever executor ran it.
+ */
+#include <math.h>
+
+#include "lk/io.h"
+
+static json_t *num(double x)
+{
+    return isfinite(x) ? json_real(x) : json_null();
+}
+
+json_t *lk_io_terms_to_json(const struct lk_objective_terms *t)
+{
+    return json_pack("{s:o,s:o,s:o,s:o,s:o,s:b}", "total", num(t->total), "marker",
+                     num(t->marker), "state", num(t->state), "joint", num(t->joint),
+                     "singular", num(t->singular), "valid", t->valid);
+}
+
+json_t *lk_io_optrun_progress_to_json(const struct lk_optrun_progress *p)
+{
+    return json_pack("{s:I,s:I,s:o,s:o,s:o,s:o,s:o,s:o}", "generation",
+                     (json_int_t)p->generation, "evaluations", (json_int_t)p->evaluations,
+                     "best", num(p->best), "mean", num(p->mean), "sigma", num(p->sigma),
+                     "marker_rms", num(p->terms.marker_rms), "sigma_min_min",
+                     num(p->terms.sigma_min_min), "terms", lk_io_terms_to_json(&p->terms));
+}
+
+json_t *lk_io_optrun_summary_to_json(const struct lk_optrun_result *r, long long job,
+                                     long long seed)
+{
+    return json_pack("{s:s,s:I,s:I,s:I,s:s,s:o,s:o,s:o,s:o,s:o,s:o}", "kind", "optimize",
+                     "job", (json_int_t)job, "evaluations", (json_int_t)r->evaluations,
+                     "seed", (json_int_t)seed, "stop", r->stop, "before",
+                     lk_io_terms_to_json(&r->before), "after", lk_io_terms_to_json(&r->after),
+                     "marker_rms_before", num(r->before.marker_rms), "marker_rms_after",
+                     num(r->after.marker_rms), "sigma_min_min_before",
+                     num(r->before.sigma_min_min), "sigma_min_min_after",
+                     num(r->after.sigma_min_min));
+}
