@@ -75,18 +75,19 @@ void lk_assembly_init(struct lk_assembly *a)
     a->driver = -1;
 }
 
+static void release_tracks(struct lk_track *t, int n)
+{
+    for (int i = 0; i < n; i++) {
+        free(t[i].id);
+        free(t[i].data);
+    }
+    free(t);
+}
+
 void lk_target_release(struct lk_target *t)
 {
-    for (int i = 0; i < t->n_states; i++) {
-        free(t->states[i].id);
-        free(t->states[i].data);
-    }
-    for (int i = 0; i < t->n_markers; i++) {
-        free(t->markers[i].id);
-        free(t->markers[i].data);
-    }
-    free(t->states);
-    free(t->markers);
+    release_tracks(t->states, t->n_states);
+    release_tracks(t->markers, t->n_markers);
     free(t->extra);
     memset(t, 0, sizeof *t);
 }

@@ -8,34 +8,30 @@
 
 #include "lk/err.h"
 
-const char *lk_strerror(int err)
+/* The table's row for `err`, or NULL: codes run from LK__ERR_FIRST + 1 upwards. */
+static const struct errrow {
+    const char *name, *msg;
+} *row(int err)
 {
-    switch (err) {
-    case 0:
-        return "success";
-#define XX(name, msg)                                                                   \
-    case LK_##name:                                                                     \
-        return msg;
+    static const struct errrow rows[] = {
+#define XX(name, msg) {#name, msg},
         LK_ERRNO_MAP(XX)
 #undef XX
-    default:
-        return "unknown error";
-    }
+    };
+    int k = err - (LK__ERR_FIRST + 1);
+    return k >= 0 && k < (int)(sizeof rows / sizeof rows[0]) ? &rows[k] : NULL;
+}
+
+const char *lk_strerror(int err)
+{
+    const struct errrow *r = row(err);
+    return err == 0 ? "success" : r ? r->msg : "unknown error";
 }
 
 const char *lk_errname(int err)
 {
-    switch (err) {
-    case 0:
-        return "OK";
-#define XX(name, msg)                                                                   \
-    case LK_##name:                                                                     \
-        return #name;
-        LK_ERRNO_MAP(XX)
-#undef XX
-    default:
-        return "EUNKNOWN";
-    }
+    const struct errrow *r = row(err);
+    return err == 0 ? "OK" : r ? r->name : "EUNKNOWN";
 }
 
 void lk_error_clear(struct lk_error *err)

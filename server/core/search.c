@@ -828,23 +828,18 @@ int lk_add_auxiliary(struct lk_assembly *as, int a, const double qa[2], int b,
         return lk_error_set(err, LK_EINVAL, -1, NULL,
                             "the joint is in line with the two attachment points: the dyad "
                             "starts in a singular pose");
-    char id1[96], id2[96], pid[128];
-    int rc;
-    if (lk_assembly_unique_id(as, "aux", id1, sizeof id1))
-        return lk_error_set(err, LK_ERANGE, -1, NULL, "no free id");
-    double s1[3] = {atan2(joint[1] - wa[1], joint[0] - wa[0]), wa[0], wa[1]};
-    int c1 = lk_assembly_add_component(as, id1, s1, LK_ROLE_AUXILIARY, 0);
-    if (c1 < 0)
-        return lk_error_set(err, c1, -1, NULL, "out of memory");
-    if (lk_assembly_unique_id(as, "aux", id2, sizeof id2))
-        return lk_error_set(err, LK_ERANGE, -1, NULL, "no free id");
-    double s2[3] = {atan2(joint[1] - wb[1], joint[0] - wb[0]), wb[0], wb[1]};
-    int c2 = lk_assembly_add_component(as, id2, s2, LK_ROLE_AUXILIARY, 0);
-    if (c2 < 0)
-        return lk_error_set(err, c2, -1, NULL, "out of memory");
-    double lens[2] = {l1, l2};
-    int cs[2] = {c1, c2};
+    /* Link k (0: from a, 1: from b) runs from its attachment to the joint. */
+    char ids[2][96], pid[128], base[200];
+    const double *w[2] = {wa, wb}, *q[2] = {qa, qb}, lens[2] = {l1, l2};
+    const int on[2] = {a, b};
+    int cs[2], rc;
     for (int k = 0; k < 2; k++) {
+        if (lk_assembly_unique_id(as, "aux", ids[k], sizeof ids[k]))
+            return lk_error_set(err, LK_ERANGE, -1, NULL, "no free id");
+        double st[3] = {atan2(joint[1] - w[k][1], joint[0] - w[k][0]), w[k][0], w[k][1]};
+        cs[k] = lk_assembly_add_component(as, ids[k], st, LK_ROLE_AUXILIARY, 0);
+        if (cs[k] < 0)
+            return lk_error_set(err, cs[k], -1, NULL, "out of memory");
         struct lk_component *c = &as->comps[cs[k]];
         c->has_segment = 1;
         memset(c->segment, 0, sizeof c->segment);
@@ -852,19 +847,14 @@ int lk_add_auxiliary(struct lk_assembly *as, int a, const double qa[2], int b,
         c->optimize = optimize;
     }
     double o[2] = {0, 0}, e1[2] = {l1, 0}, e2[2] = {l2, 0};
-    char base[200];
-    snprintf(base, sizeof base, "%s-%s", id1, as->comps[a].id);
-    if ((rc = lk_assembly_unique_id(as, base, pid, sizeof pid)) ||
-        (rc = lk_assembly_add_pin(as, pid, a, qa, c1, o)) < 0)
-        return lk_error_set(err, rc, -1, NULL, "cannot add pin");
-    snprintf(base, sizeof base, "%s-%s", id2, as->comps[b].id);
-    if ((rc = lk_assembly_unique_id(as, base, pid, sizeof pid)) ||
-        (rc = lk_assembly_add_pin(as, pid, b, qb, c2, o)) < 0)
-        return lk_error_set(err, rc, -1, NULL, "cannot add pin");
-    snprintf(base, sizeof base, "%s-%s", id1, id2);
-    if ((rc = lk_assembly_unique_id(as, base, pid, sizeof pid)) ||
-        (rc = lk_assembly_add_pin(as, pid, c1, e1, c2, e2)) < 0)
-        return lk_error_set(err, rc, -1, NULL, "cannot add pin");
+    for (int k = 0; k < 3; k++) { /* link 0 to a, link 1 to b, then the links' joint */
+        snprintf(base, sizeof base, "%s-%s", ids[k == 2 ? 0 : k],
+                 k == 2 ? ids[1] : as->comps[on[k]].id);
+        if ((rc = lk_assembly_unique_id(as, base, pid, sizeof pid)) ||
+            (rc = k == 2 ? lk_assembly_add_pin(as, pid, cs[0], e1, cs[1], e2)
+                         : lk_assembly_add_pin(as, pid, on[k], q[k], cs[k], o)) < 0)
+            return lk_error_set(err, rc, -1, NULL, "cannot add pin");
+    }
     return 0;
 }
 

@@ -100,6 +100,93 @@ int lk_shape_eligible(const struct lk_assembly *a, int comp)
 
 #define EXACT_MAX 12
 
+/* Shortest open path through the n points with distances `d` (n x n) by dynamic
+ * programming over subsets, best[mask][last], into `path`. 0 or LK_ENOMEM. */
+static int exact_path(const double *d, int n, int *path)
+{
+    size_t states = ((size_t)1 << n) * n;
+    double *best = malloc(states * sizeof *best);
+    signed char *from = malloc(states);
+    if (!best || !from) {
+        free(best);
+        free(from);
+        return LK_ENOMEM;
+    }
+    for (size_t k = 0; k < states; k++)
+        best[k] = INFINITY;
+    for (int i = 0; i < n; i++) {
+        best[((size_t)1 << i) * n + i] = 0;
+        from[((size_t)1 << i) * n + i] = -1;
+    }
+    for (size_t mask = 1; mask < ((size_t)1 << n); mask++)
+        for (int last = 0; last < n; last++) {
+            double b = best[mask * n + last];
+            if (!(mask >> last & 1) || b == INFINITY)
+                continue;
+            for (int nx = 0; nx < n; nx++) {
+                if (mask >> nx & 1)
+                    continue;
+                size_t m2 = mask | ((size_t)1 << nx);
+                double c = b + d[last * n + nx];
+                if (c < best[m2 * n + nx] - 1e-12 * c) {
+                    best[m2 * n + nx] = c;
+                    from[m2 * n + nx] = (signed char)last;
+                }
+            }
+        }
+    size_t full = ((size_t)1 << n) - 1;
+    int last = 0;
+    for (int i = 1; i < n; i++)
+        if (best[full * n + i] < best[full * n + last] - 1e-12 * best[full * n + last])
+            last = i;
+    size_t mask = full;
+    for (int k = n - 1; k >= 0; k--) {
+        path[k] = last;
+        int prev = from[mask * n + last];
+        mask &= ~((size_t)1 << last);
+        last = prev;
+    }
+    free(best);
+    free(from);
+    return 0;
+}
+
+/* The same by nearest neighbour from every start, the shortest winning. 0 or
+ * LK_ENOMEM. */
+static int greedy_path(const double *d, int n, int *path)
+{
+    double bestlen = INFINITY;
+    int *cur = malloc((size_t)n * sizeof *cur);
+    char *used = malloc((size_t)n);
+    if (!cur || !used) {
+        free(cur);
+        free(used);
+        return LK_ENOMEM;
+    }
+    for (int s0 = 0; s0 < n; s0++) {
+        memset(used, 0, (size_t)n);
+        cur[0] = s0;
+        used[s0] = 1;
+        double len = 0;
+        for (int k = 1; k < n; k++) {
+            int bj = -1;
+            for (int j = 0; j < n; j++)
+                if (!used[j] && (bj < 0 || d[cur[k - 1] * n + j] < d[cur[k - 1] * n + bj]))
+                    bj = j;
+            cur[k] = bj;
+            used[bj] = 1;
+            len += d[cur[k - 1] * n + bj];
+        }
+        if (len < bestlen) {
+            bestlen = len;
+            memcpy(path, cur, (size_t)n * sizeof *cur);
+        }
+    }
+    free(cur);
+    free(used);
+    return 0;
+}
+
 int lk_shape_order(const struct lk_assembly *a, int comp, int *pins, int max)
 {
     if (comp < 0 || comp >= a->n_comps)
@@ -112,106 +199,24 @@ int lk_shape_order(const struct lk_assembly *a, int comp, int *pins, int max)
         goto orient;
     double *d = malloc((size_t)n * n * sizeof *d);
     int *path = malloc((size_t)n * sizeof *path);
-    if (!d || !path) {
-        free(d);
-        free(path);
-        return LK_ENOMEM;
-    }
-    for (int i = 0; i < n; i++)
+    int rc = d && path ? 0 : LK_ENOMEM;
+    for (int i = 0; !rc && i < n; i++)
         for (int j = 0; j < n; j++) {
             const double *p = pin_point(a, pins[i], comp),
                          *q = pin_point(a, pins[j], comp);
             d[i * n + j] = hypot(p[0] - q[0], p[1] - q[1]);
         }
-    if (n <= EXACT_MAX) {
-        /* Shortest open path by dynamic programming over subsets: best[mask][last]. */
-        size_t states = ((size_t)1 << n) * n;
-        double *best = malloc(states * sizeof *best);
-        signed char *from = malloc(states);
-        if (!best || !from) {
-            free(best);
-            free(from);
-            free(d);
-            free(path);
-            return LK_ENOMEM;
-        }
-        for (size_t k = 0; k < states; k++)
-            best[k] = INFINITY;
-        for (int i = 0; i < n; i++) {
-            best[((size_t)1 << i) * n + i] = 0;
-            from[((size_t)1 << i) * n + i] = -1;
-        }
-        for (size_t mask = 1; mask < ((size_t)1 << n); mask++)
-            for (int last = 0; last < n; last++) {
-                double b = best[mask * n + last];
-                if (!(mask >> last & 1) || b == INFINITY)
-                    continue;
-                for (int nx = 0; nx < n; nx++) {
-                    if (mask >> nx & 1)
-                        continue;
-                    size_t m2 = mask | ((size_t)1 << nx);
-                    double c = b + d[last * n + nx];
-                    if (c < best[m2 * n + nx] - 1e-12 * c) {
-                        best[m2 * n + nx] = c;
-                        from[m2 * n + nx] = (signed char)last;
-                    }
-                }
-            }
-        size_t full = ((size_t)1 << n) - 1;
-        int last = 0;
-        for (int i = 1; i < n; i++)
-            if (best[full * n + i] <
-                best[full * n + last] - 1e-12 * best[full * n + last])
-                last = i;
-        size_t mask = full;
-        for (int k = n - 1; k >= 0; k--) {
-            path[k] = last;
-            int prev = from[mask * n + last];
-            mask &= ~((size_t)1 << last);
-            last = prev;
-        }
-        free(best);
-        free(from);
-    } else {
-        /* Nearest neighbour from every start; the shortest wins. */
-        double bestlen = INFINITY;
-        int *cur = malloc((size_t)n * sizeof *cur);
-        char *used = malloc((size_t)n);
-        if (!cur || !used) {
-            free(cur);
-            free(used);
-            free(d);
-            free(path);
-            return LK_ENOMEM;
-        }
-        for (int s0 = 0; s0 < n; s0++) {
-            memset(used, 0, (size_t)n);
-            cur[0] = s0;
-            used[s0] = 1;
-            double len = 0;
-            for (int k = 1; k < n; k++) {
-                int bj = -1;
-                for (int j = 0; j < n; j++)
-                    if (!used[j] &&
-                        (bj < 0 || d[cur[k - 1] * n + j] < d[cur[k - 1] * n + bj]))
-                        bj = j;
-                cur[k] = bj;
-                used[bj] = 1;
-                len += d[cur[k - 1] * n + bj];
-            }
-            if (len < bestlen) {
-                bestlen = len;
-                memcpy(path, cur, (size_t)n * sizeof *cur);
-            }
-        }
-        free(cur);
-        free(used);
+    if (!rc)
+        rc = n <= EXACT_MAX ? exact_path(d, n, path) : greedy_path(d, n, path);
+    if (!rc) {
+        for (int k = 0; k < n; k++) /* reuse d's storage for the reordered pins */
+            ((int *)d)[k] = pins[path[k]];
+        memcpy(pins, d, (size_t)n * sizeof *pins);
     }
-    for (int k = 0; k < n; k++) /* reuse d's storage for the reordered pins */
-        ((int *)d)[k] = pins[path[k]];
-    memcpy(pins, d, (size_t)n * sizeof *pins);
     free(d);
     free(path);
+    if (rc)
+        return rc;
 orient:
     /* Run along the segment when there is one, else from the lower pin index. */
     if (n >= 2) {

@@ -905,6 +905,22 @@ int lk_marker_errors(const struct lk_assembly *a, const struct lk_motion *m,
     return 0;
 }
 
+/* Item `i`'s `width` numbers at each of the `N` samples of `src` (n items a sample) as
+ * the track `t` named `id`; *fail set when out of memory. */
+static void column_track(struct lk_track *t, const char *id, const double *src, int n,
+                         int i, int width, int N, int *fail)
+{
+    t->id = lk__strdup(id, fail);
+    t->data = malloc((size_t)N * width * sizeof *t->data);
+    if (!t->data) {
+        *fail = 1;
+        return;
+    }
+    for (int j = 0; j < N; j++)
+        memcpy(t->data + (size_t)width * j, src + ((size_t)j * n + i) * width,
+               (size_t)width * sizeof *t->data);
+}
+
 int lk_target_from_motion(struct lk_target *dst, const struct lk_assembly *a,
                           const struct lk_motion *m)
 {
@@ -922,28 +938,11 @@ int lk_target_from_motion(struct lk_target *dst, const struct lk_assembly *a,
     }
     dst->n_states = a->n_comps;
     dst->n_markers = a->n_markers;
-    for (int i = 0; i < a->n_comps; i++) {
-        dst->states[i].id = lk__strdup(a->comps[i].id, &fail);
-        double *d = malloc((size_t)N * 3 * sizeof *d);
-        if (!d)
-            fail = 1;
-        else
-            for (int j = 0; j < N; j++)
-                memcpy(d + 3 * j, m->states + ((size_t)j * a->n_comps + i) * 3,
-                       3 * sizeof *d);
-        dst->states[i].data = d;
-    }
-    for (int k = 0; k < a->n_markers; k++) {
-        dst->markers[k].id = lk__strdup(a->markers[k].id, &fail);
-        double *d = malloc((size_t)N * 2 * sizeof *d);
-        if (!d)
-            fail = 1;
-        else
-            for (int j = 0; j < N; j++)
-                memcpy(d + 2 * j, m->markers + ((size_t)j * a->n_markers + k) * 2,
-                       2 * sizeof *d);
-        dst->markers[k].data = d;
-    }
+    for (int i = 0; i < a->n_comps; i++)
+        column_track(&dst->states[i], a->comps[i].id, m->states, a->n_comps, i, 3, N, &fail);
+    for (int k = 0; k < a->n_markers; k++)
+        column_track(&dst->markers[k], a->markers[k].id, m->markers, a->n_markers, k, 2, N,
+                     &fail);
     if (fail) {
         lk_target_release(dst);
         return LK_ENOMEM;
