@@ -401,314 +401,277 @@ static const char *const TARGET_KEYS[] = {"samples", "characteristic_length", "s
 
 static const char *const ROLE_NAMES[] = {"", "body", "bone", "driver", "link", "auxiliary"};
 
-static const json_t *array_member(struct reader *r, const json_t *doc, const char *key,
-                                  int *rc)
-{
-    const json_t *arr = member(r, doc, "$", key, 0, rc);
-    if (arr && !json_is_array(arr)) {
-        *rc = fail(r, LK_EFORMAT, "expected an array, got %s", type_name(arr));
-        return NULL;
-    }
-    return arr;
-}
-
-static int read_components(struct reader *r, const json_t *doc, struct lk_assembly *a)
+/*
+ * One item of a section, `o` (an object; `base` its path, "$.pins[3]"): checked and added
+ * to `a`. Returns the new item's index, or a negative code with r->path and the message
+ * set. Members other than the section's known keys are the caller's (read_section()).
+ */
+static int read_component(struct reader *r, const json_t *o, const char *base,
+                          struct lk_assembly *a)
 {
     int rc = 0;
-    const json_t *arr = member(r, doc, "$", "components", 1, &rc);
-    if (rc)
+    const char *id;
+    double st[3];
+    const json_t *v;
+    if ((v = member(r, o, base, "id", 1, &rc), rc) || (rc = get_string(r, v, &id)) ||
+        (v = member(r, o, base, "state", 1, &rc), rc) || (rc = get_numbers(r, v, st, 3)))
+        return rc;
+    enum lk_role role = LK_ROLE_NONE;
+    if ((v = member(r, o, base, "role", 0, &rc))) {
+        const char *name;
+        if ((rc = get_string(r, v, &name)))
+            return rc;
+        for (int k = 1; k <= LK_ROLE_AUXILIARY; k++)
+            if (strcmp(name, ROLE_NAMES[k]) == 0)
+                role = (enum lk_role)k;
+        if (role == LK_ROLE_NONE)
+            return fail(r, LK_EFORMAT,
+                        "unknown role '%s' (expected body, bone, driver, link or "
+                        "auxiliary)",
+                        name);
+    }
+    int fixed = 0;
+    if ((v = member(r, o, base, "fixed", 0, &rc))) {
+        if (!json_is_boolean(v))
+            return fail(r, LK_EFORMAT, "expected true or false, got %s", type_name(v));
+        fixed = json_is_true(v);
+    }
+    int idx = lk_assembly_add_component(a, id, st, role, fixed);
+    if (idx < 0)
+        return fail(r, idx, "out of memory");
+    struct lk_component *comp = &a->comps[idx];
+    if ((v = member(r, o, base, "segment", 0, &rc))) {
+        double seg[4];
+        if (!json_is_array(v) || json_array_size(v) != 2 ||
+            !json_is_array(json_array_get(v, 0)) || !json_is_array(json_array_get(v, 1)))
+            return fail(r, LK_EFORMAT, "expected two points [[u0,v0],[u1,v1]]");
+        at_index(r, base, 0);
+        snprintf(r->path, sizeof r->path, "%s.segment[0]", base);
+        if ((rc = get_numbers(r, json_array_get(v, 0), seg, 2)))
+            return rc;
+        snprintf(r->path, sizeof r->path, "%s.segment[1]", base);
+        if ((rc = get_numbers(r, json_array_get(v, 1), seg + 2, 2)))
+            return rc;
+        comp->has_segment = 1;
+        memcpy(comp->segment, seg, sizeof seg);
+    }
+    if ((v = member(r, o, base, "outline", 0, &rc))) {
+        if (!json_is_array(v))
+            return fail(r, LK_EFORMAT, "expected an array of points, got %s",
+                        type_name(v));
+        size_t n = json_array_size(v);
+        if (n > LK_MAX_OUTLINE)
+            return fail(r, LK_ETOOBIG, "%zu outline points, more than the limit of %d",
+                        n, LK_MAX_OUTLINE);
+        if (n > 0) {
+            comp->outline = malloc(n * 2 * sizeof(double));
+            if (!comp->outline)
+                return fail(r, LK_ENOMEM, "out of memory");
+            for (size_t k = 0; k < n; k++) {
+                snprintf(r->path, sizeof r->path, "%s.outline[%zu]", base, k);
+                if ((rc = get_numbers(r, json_array_get(v, k), comp->outline + 2 * k, 2)))
+                    return rc;
+            }
+            comp->n_outline = (int)n;
+        }
+    }
+    if ((v = member(r, o, base, "optimize", 0, &rc))) {
+        if (!json_is_boolean(v))
+            return fail(r, LK_EFORMAT, "expected true or false, got %s", type_name(v));
+        comp->optimize = json_is_true(v);
+    }
+    if (lk_assembly_find_component(a, id) != idx) {
+        at_key(r, base, "id");
+        return fail(r, LK_EFORMAT, "duplicate component id '%s'", id);
+    }
+    return idx;
+}
+
+static int read_pin(struct reader *r, const json_t *o, const char *base,
+                    struct lk_assembly *a)
+{
+    int rc = 0, ca, cb;
+    const char *id;
+    double qa[2], qb[2];
+    const json_t *v;
+    if ((v = member(r, o, base, "id", 1, &rc), rc) || (rc = get_string(r, v, &id)) ||
+        (v = member(r, o, base, "a", 1, &rc), rc) ||
+        (rc = resolve(r, a, v, lk_assembly_find_component, "component", &ca)) ||
+        (v = member(r, o, base, "qa", 1, &rc), rc) || (rc = get_numbers(r, v, qa, 2)) ||
+        (v = member(r, o, base, "b", 1, &rc), rc) ||
+        (rc = resolve(r, a, v, lk_assembly_find_component, "component", &cb)) ||
+        (v = member(r, o, base, "qb", 1, &rc), rc) || (rc = get_numbers(r, v, qb, 2)))
+        return rc;
+    if (ca == cb) {
+        at_key(r, base, "b");
+        return fail(r, LK_EFORMAT, "pin '%s' joins component '%s' to itself", id,
+                    a->comps[ca].id);
+    }
+    if (lk_assembly_find_pin(a, id) >= 0) {
+        at_key(r, base, "id");
+        return fail(r, LK_EFORMAT, "duplicate pin id '%s'", id);
+    }
+    int idx = lk_assembly_add_pin(a, id, ca, qa, cb, qb);
+    return idx < 0 ? fail(r, idx, "out of memory") : idx;
+}
+
+/* A joint motor's "angles": `samples` numbers into a new array (*out, caller frees). */
+static int read_angles(struct reader *r, const json_t *angles, const char *base,
+                       int samples, double **out)
+{
+    int rc;
+    at_key(r, base, "angles");
+    if (!json_is_array(angles))
+        return fail(r, LK_EFORMAT, "expected an array of numbers, got %s",
+                    type_name(angles));
+    size_t n = json_array_size(angles);
+    if (n != (size_t)samples)
+        return fail(r, LK_EFORMAT, "%zu angle samples, but the document has samples = %d",
+                    n, samples);
+    double *vals = malloc((n + 1) * sizeof *vals);
+    if (!vals)
+        return fail(r, LK_ENOMEM, "out of memory");
+    for (size_t k = 0; k < n; k++) {
+        snprintf(r->path, sizeof r->path, "%s.angles[%zu]", base, k);
+        if ((rc = get_number(r, json_array_get(angles, k), &vals[k]))) {
+            free(vals);
+            return rc;
+        }
+    }
+    *out = vals;
+    return 0;
+}
+
+static int read_motor(struct reader *r, const json_t *o, const char *base,
+                      struct lk_assembly *a)
+{
+    int rc = 0, pin, idx;
+    const char *id;
+    const json_t *v;
+    if ((v = member(r, o, base, "id", 1, &rc), rc) || (rc = get_string(r, v, &id)) ||
+        (v = member(r, o, base, "pin", 1, &rc), rc) ||
+        (rc = resolve(r, a, v, lk_assembly_find_pin, "pin", &pin)))
+        return rc;
+    if (lk_assembly_find_motor(a, id) >= 0) {
+        at_key(r, base, "id");
+        return fail(r, LK_EFORMAT, "duplicate motor id '%s'", id);
+    }
+    const json_t *angles = json_object_get(o, "angles");
+    const json_t *speed = json_object_get(o, "speed");
+    const json_t *offset = json_object_get(o, "offset");
+    snprintf(r->path, sizeof r->path, "%s", base);
+    if (angles && (speed || offset))
+        return fail(r, LK_EFORMAT,
+                    "a motor has either \"angles\" (joint motor) or \"speed\" (phase "
+                    "driver), not both");
+    if (angles) {
+        double *vals = NULL;
+        if ((rc = read_angles(r, angles, base, a->samples, &vals)))
+            return rc;
+        idx = lk_assembly_add_motor_angles(a, id, pin, vals, a->samples);
+        free(vals);
+    } else if (speed) {
+        double sp, off = 0;
+        at_key(r, base, "speed");
+        if ((rc = get_number(r, speed, &sp)))
+            return rc;
+        at_key(r, base, "offset");
+        if (offset && (rc = get_number(r, offset, &off)))
+            return rc;
+        idx = lk_assembly_add_motor_speed(a, id, pin, sp, off);
+    } else {
+        return fail(r, LK_EFORMAT,
+                    "motor '%s' needs \"angles\" (joint motor) or \"speed\" (phase "
+                    "driver)",
+                    id);
+    }
+    return idx < 0 ? fail(r, idx, "out of memory") : idx;
+}
+
+static int read_marker(struct reader *r, const json_t *o, const char *base,
+                       struct lk_assembly *a)
+{
+    int rc = 0, comp;
+    const char *id;
+    double q[2];
+    const json_t *v;
+    if ((v = member(r, o, base, "id", 1, &rc), rc) || (rc = get_string(r, v, &id)) ||
+        (v = member(r, o, base, "component", 1, &rc), rc) ||
+        (rc = resolve(r, a, v, lk_assembly_find_component, "component", &comp)) ||
+        (v = member(r, o, base, "q", 1, &rc), rc) || (rc = get_numbers(r, v, q, 2)))
+        return rc;
+    if (lk_assembly_find_marker(a, id) >= 0) {
+        at_key(r, base, "id");
+        return fail(r, LK_EFORMAT, "duplicate marker id '%s'", id);
+    }
+    int idx = lk_assembly_add_marker(a, id, comp, q);
+    return idx < 0 ? fail(r, idx, "out of memory") : idx;
+}
+
+static char **component_extra(struct lk_assembly *a, int i)
+{
+    return &a->comps[i].extra;
+}
+
+static char **pin_extra(struct lk_assembly *a, int i)
+{
+    return &a->pins[i].extra;
+}
+
+static char **motor_extra(struct lk_assembly *a, int i)
+{
+    return &a->motors[i].extra;
+}
+
+static char **marker_extra(struct lk_assembly *a, int i)
+{
+    return &a->markers[i].extra;
+}
+
+/* A section of the document: an array of objects under `key`. */
+struct section {
+    const char *key;
+    int required, max; /* max: 0 for no limit */
+    const char *const *known;
+    int (*item)(struct reader *r, const json_t *o, const char *base, struct lk_assembly *a);
+    char **(*extra)(struct lk_assembly *a, int i); /* where item i keeps its other members */
+};
+
+static const struct section SECTIONS[] = {
+    {"components", 1, LK_MAX_COMPONENTS, COMP_KEYS, read_component, component_extra},
+    {"pins", 0, 0, PIN_KEYS, read_pin, pin_extra},
+    {"motors", 0, 0, MOTOR_KEYS, read_motor, motor_extra},
+    {"markers", 0, 0, MARKER_KEYS, read_marker, marker_extra},
+};
+
+/* Every item of section `sec`, in order, with the members it does not know kept. */
+static int read_section(struct reader *r, const json_t *doc, const struct section *sec,
+                        struct lk_assembly *a)
+{
+    int rc = 0;
+    const json_t *arr = member(r, doc, "$", sec->key, sec->required, &rc);
+    if (rc || !arr)
         return rc;
     if (!json_is_array(arr))
         return fail(r, LK_EFORMAT, "expected an array, got %s", type_name(arr));
-    if (json_array_size(arr) > LK_MAX_COMPONENTS)
-        return fail(r, LK_ETOOBIG, "%zu components, more than the limit of %d",
-                    json_array_size(arr), LK_MAX_COMPONENTS);
+    if (sec->max && json_array_size(arr) > (size_t)sec->max)
+        return fail(r, LK_ETOOBIG, "%zu %s, more than the limit of %d", json_array_size(arr),
+                    sec->key, sec->max);
     size_t i;
-    const json_t *c;
-    json_array_foreach(arr, i, c)
-    {
-        char base[96];
-        const char *id;
-        double st[3];
-        char *extra;
-        snprintf(base, sizeof base, "$.components[%zu]", i);
-        snprintf(r->path, sizeof r->path, "%s", base);
-        if ((rc = object_extras(r, c, COMP_KEYS, &extra)))
-            return rc;
-        const json_t *v = member(r, c, base, "id", 1, &rc);
-        if (rc || (rc = get_string(r, v, &id))) {
-            free(extra);
-            return rc;
-        }
-        v = member(r, c, base, "state", 1, &rc);
-        if (rc || (rc = get_numbers(r, v, st, 3))) {
-            free(extra);
-            return rc;
-        }
-        enum lk_role role = LK_ROLE_NONE;
-        if ((v = member(r, c, base, "role", 0, &rc))) {
-            const char *name;
-            if ((rc = get_string(r, v, &name))) {
-                free(extra);
-                return rc;
-            }
-            for (int k = 1; k <= LK_ROLE_AUXILIARY; k++)
-                if (strcmp(name, ROLE_NAMES[k]) == 0)
-                    role = (enum lk_role)k;
-            if (role == LK_ROLE_NONE) {
-                free(extra);
-                return fail(r, LK_EFORMAT,
-                            "unknown role '%s' (expected body, bone, driver, link or "
-                            "auxiliary)",
-                            name);
-            }
-        }
-        int fixed = 0;
-        if ((v = member(r, c, base, "fixed", 0, &rc))) {
-            if (!json_is_boolean(v)) {
-                free(extra);
-                return fail(r, LK_EFORMAT, "expected true or false, got %s", type_name(v));
-            }
-            fixed = json_is_true(v);
-        }
-        int idx = lk_assembly_add_component(a, id, st, role, fixed);
-        if (idx < 0) {
-            free(extra);
-            return fail(r, idx, "out of memory");
-        }
-        struct lk_component *comp = &a->comps[idx];
-        comp->extra = extra;
-        if ((v = member(r, c, base, "segment", 0, &rc))) {
-            double seg[4];
-            if (!json_is_array(v) || json_array_size(v) != 2 ||
-                !json_is_array(json_array_get(v, 0)) || !json_is_array(json_array_get(v, 1)))
-                return fail(r, LK_EFORMAT, "expected two points [[u0,v0],[u1,v1]]");
-            at_index(r, base, 0);
-            snprintf(r->path, sizeof r->path, "%s.segment[0]", base);
-            if ((rc = get_numbers(r, json_array_get(v, 0), seg, 2)))
-                return rc;
-            snprintf(r->path, sizeof r->path, "%s.segment[1]", base);
-            if ((rc = get_numbers(r, json_array_get(v, 1), seg + 2, 2)))
-                return rc;
-            comp->has_segment = 1;
-            memcpy(comp->segment, seg, sizeof seg);
-        }
-        if ((v = member(r, c, base, "outline", 0, &rc))) {
-            if (!json_is_array(v))
-                return fail(r, LK_EFORMAT, "expected an array of points, got %s",
-                            type_name(v));
-            size_t n = json_array_size(v);
-            if (n > LK_MAX_OUTLINE)
-                return fail(r, LK_ETOOBIG, "%zu outline points, more than the limit of %d",
-                            n, LK_MAX_OUTLINE);
-            if (n > 0) {
-                comp->outline = malloc(n * 2 * sizeof(double));
-                if (!comp->outline)
-                    return fail(r, LK_ENOMEM, "out of memory");
-                for (size_t k = 0; k < n; k++) {
-                    snprintf(r->path, sizeof r->path, "%s.outline[%zu]", base, k);
-                    if ((rc = get_numbers(r, json_array_get(v, k), comp->outline + 2 * k, 2)))
-                        return rc;
-                }
-                comp->n_outline = (int)n;
-            }
-        }
-        if ((v = member(r, c, base, "optimize", 0, &rc))) {
-            if (!json_is_boolean(v))
-                return fail(r, LK_EFORMAT, "expected true or false, got %s", type_name(v));
-            comp->optimize = json_is_true(v);
-        }
-        if (lk_assembly_find_component(a, id) != idx) {
-            at_key(r, base, "id");
-            return fail(r, LK_EFORMAT, "duplicate component id '%s'", id);
-        }
-    }
-    return 0;
-}
-
-static int read_pins(struct reader *r, const json_t *doc, struct lk_assembly *a)
-{
-    int rc = 0;
-    const json_t *arr = array_member(r, doc, "pins", &rc);
-    if (rc || !arr)
-        return rc;
-    size_t i;
-    const json_t *p;
-    json_array_foreach(arr, i, p)
+    const json_t *o;
+    json_array_foreach(arr, i, o)
     {
         char base[96], *extra;
-        const char *id;
-        int ca, cb;
-        double qa[2], qb[2];
-        snprintf(base, sizeof base, "$.pins[%zu]", i);
+        snprintf(base, sizeof base, "$.%s[%zu]", sec->key, i);
         snprintf(r->path, sizeof r->path, "%s", base);
-        if ((rc = object_extras(r, p, PIN_KEYS, &extra)))
+        if ((rc = object_extras(r, o, sec->known, &extra)))
             return rc;
-        const json_t *v;
-        if ((v = member(r, p, base, "id", 1, &rc), rc) || (rc = get_string(r, v, &id)) ||
-            (v = member(r, p, base, "a", 1, &rc), rc) ||
-            (rc = resolve(r, a, v, lk_assembly_find_component, "component", &ca)) ||
-            (v = member(r, p, base, "qa", 1, &rc), rc) || (rc = get_numbers(r, v, qa, 2)) ||
-            (v = member(r, p, base, "b", 1, &rc), rc) ||
-            (rc = resolve(r, a, v, lk_assembly_find_component, "component", &cb)) ||
-            (v = member(r, p, base, "qb", 1, &rc), rc) || (rc = get_numbers(r, v, qb, 2))) {
-            free(extra);
-            return rc;
-        }
-        if (ca == cb) {
-            free(extra);
-            at_key(r, base, "b");
-            return fail(r, LK_EFORMAT, "pin '%s' joins component '%s' to itself", id,
-                        a->comps[ca].id);
-        }
-        if (lk_assembly_find_pin(a, id) >= 0) {
-            free(extra);
-            at_key(r, base, "id");
-            return fail(r, LK_EFORMAT, "duplicate pin id '%s'", id);
-        }
-        int idx = lk_assembly_add_pin(a, id, ca, qa, cb, qb);
+        int idx = sec->item(r, o, base, a);
         if (idx < 0) {
             free(extra);
-            return fail(r, idx, "out of memory");
+            return idx;
         }
-        a->pins[idx].extra = extra;
-    }
-    return 0;
-}
-
-static int read_motors(struct reader *r, const json_t *doc, struct lk_assembly *a)
-{
-    int rc = 0;
-    const json_t *arr = array_member(r, doc, "motors", &rc);
-    if (rc || !arr)
-        return rc;
-    size_t i;
-    const json_t *m;
-    json_array_foreach(arr, i, m)
-    {
-        char base[96], *extra;
-        const char *id;
-        int pin, idx;
-        snprintf(base, sizeof base, "$.motors[%zu]", i);
-        snprintf(r->path, sizeof r->path, "%s", base);
-        if ((rc = object_extras(r, m, MOTOR_KEYS, &extra)))
-            return rc;
-        const json_t *v;
-        if ((v = member(r, m, base, "id", 1, &rc), rc) || (rc = get_string(r, v, &id)) ||
-            (v = member(r, m, base, "pin", 1, &rc), rc) ||
-            (rc = resolve(r, a, v, lk_assembly_find_pin, "pin", &pin))) {
-            free(extra);
-            return rc;
-        }
-        if (lk_assembly_find_motor(a, id) >= 0) {
-            free(extra);
-            at_key(r, base, "id");
-            return fail(r, LK_EFORMAT, "duplicate motor id '%s'", id);
-        }
-        const json_t *angles = json_object_get(m, "angles");
-        const json_t *speed = json_object_get(m, "speed");
-        const json_t *offset = json_object_get(m, "offset");
-        snprintf(r->path, sizeof r->path, "%s", base);
-        if (angles && (speed || offset)) {
-            free(extra);
-            return fail(r, LK_EFORMAT,
-                        "a motor has either \"angles\" (joint motor) or \"speed\" (phase "
-                        "driver), not both");
-        }
-        if (angles) {
-            at_key(r, base, "angles");
-            if (!json_is_array(angles)) {
-                free(extra);
-                return fail(r, LK_EFORMAT, "expected an array of numbers, got %s",
-                            type_name(angles));
-            }
-            size_t n = json_array_size(angles);
-            if (n != (size_t)a->samples) {
-                free(extra);
-                return fail(r, LK_EFORMAT, "%zu angle samples, but the document has "
-                            "samples = %d", n, a->samples);
-            }
-            double *vals = malloc((n + 1) * sizeof *vals);
-            if (!vals) {
-                free(extra);
-                return fail(r, LK_ENOMEM, "out of memory");
-            }
-            for (size_t k = 0; k < n; k++) {
-                snprintf(r->path, sizeof r->path, "%s.angles[%zu]", base, k);
-                if ((rc = get_number(r, json_array_get(angles, k), &vals[k]))) {
-                    free(vals);
-                    free(extra);
-                    return rc;
-                }
-            }
-            idx = lk_assembly_add_motor_angles(a, id, pin, vals, (int)n);
-            free(vals);
-        } else if (speed) {
-            double sp, off = 0;
-            at_key(r, base, "speed");
-            if ((rc = get_number(r, speed, &sp))) {
-                free(extra);
-                return rc;
-            }
-            at_key(r, base, "offset");
-            if (offset && (rc = get_number(r, offset, &off))) {
-                free(extra);
-                return rc;
-            }
-            idx = lk_assembly_add_motor_speed(a, id, pin, sp, off);
-        } else {
-            free(extra);
-            return fail(r, LK_EFORMAT,
-                        "motor '%s' needs \"angles\" (joint motor) or \"speed\" (phase "
-                        "driver)",
-                        id);
-        }
-        if (idx < 0) {
-            free(extra);
-            return fail(r, idx, "out of memory");
-        }
-        a->motors[idx].extra = extra;
-    }
-    return 0;
-}
-
-static int read_markers(struct reader *r, const json_t *doc, struct lk_assembly *a)
-{
-    int rc = 0;
-    const json_t *arr = array_member(r, doc, "markers", &rc);
-    if (rc || !arr)
-        return rc;
-    size_t i;
-    const json_t *mk;
-    json_array_foreach(arr, i, mk)
-    {
-        char base[96], *extra;
-        const char *id;
-        int comp;
-        double q[2];
-        snprintf(base, sizeof base, "$.markers[%zu]", i);
-        snprintf(r->path, sizeof r->path, "%s", base);
-        if ((rc = object_extras(r, mk, MARKER_KEYS, &extra)))
-            return rc;
-        const json_t *v;
-        if ((v = member(r, mk, base, "id", 1, &rc), rc) || (rc = get_string(r, v, &id)) ||
-            (v = member(r, mk, base, "component", 1, &rc), rc) ||
-            (rc = resolve(r, a, v, lk_assembly_find_component, "component", &comp)) ||
-            (v = member(r, mk, base, "q", 1, &rc), rc) || (rc = get_numbers(r, v, q, 2))) {
-            free(extra);
-            return rc;
-        }
-        if (lk_assembly_find_marker(a, id) >= 0) {
-            free(extra);
-            at_key(r, base, "id");
-            return fail(r, LK_EFORMAT, "duplicate marker id '%s'", id);
-        }
-        int idx = lk_assembly_add_marker(a, id, comp, q);
-        if (idx < 0) {
-            free(extra);
-            return fail(r, idx, "out of memory");
-        }
-        a->markers[idx].extra = extra;
+        *sec->extra(a, idx) = extra;
     }
     return 0;
 }
@@ -847,9 +810,9 @@ int lk_io_assembly_from_json(const json_t *doc, struct lk_assembly *a, struct lk
         goto out;
     }
     a->samples = (int)json_integer_value(v);
-    if ((rc = read_components(&r, doc, a)) || (rc = read_pins(&r, doc, a)) ||
-        (rc = read_motors(&r, doc, a)) || (rc = read_markers(&r, doc, a)))
-        goto out;
+    for (size_t k = 0; k < sizeof SECTIONS / sizeof SECTIONS[0]; k++)
+        if ((rc = read_section(&r, doc, &SECTIONS[k], a)))
+            goto out;
     v = member(&r, doc, "$", "driver", 1, &rc);
     if (rc || (rc = resolve(&r, a, v, lk_assembly_find_motor, "motor", &a->driver)))
         goto out;
@@ -934,6 +897,79 @@ static json_t *tracks_json(const struct lk_track *t, int n, int samples, int wid
     return obj;
 }
 
+static json_t *component_json(const struct lk_assembly *a, int i)
+{
+    const struct lk_component *c = &a->comps[i];
+    json_t *o = json_object();
+    json_object_set_new(o, "id", json_string(c->id));
+    json_object_set_new(o, "state", jnums(c->state, 3));
+    if (c->role != LK_ROLE_NONE)
+        json_object_set_new(o, "role", json_string(ROLE_NAMES[c->role]));
+    if (c->fixed)
+        json_object_set_new(o, "fixed", json_true());
+    if (c->has_segment) {
+        json_t *seg = json_array();
+        json_array_append_new(seg, jnums(c->segment[0], 2));
+        json_array_append_new(seg, jnums(c->segment[1], 2));
+        json_object_set_new(o, "segment", seg);
+    }
+    if (c->n_outline > 0) {
+        json_t *ol = json_array();
+        for (int k = 0; k < c->n_outline; k++)
+            json_array_append_new(ol, jnums(c->outline + 2 * k, 2));
+        json_object_set_new(o, "outline", ol);
+    }
+    if (!c->optimize)
+        json_object_set_new(o, "optimize", json_false());
+    merge_extra(o, c->extra);
+    return o;
+}
+
+static json_t *pin_json(const struct lk_assembly *a, int i)
+{
+    const struct lk_pin *p = &a->pins[i];
+    json_t *o = json_pack("{s:s, s:s, s:o, s:s, s:o}", "id", p->id, "a", a->comps[p->a].id,
+                          "qa", jnums(p->qa, 2), "b", a->comps[p->b].id, "qb",
+                          jnums(p->qb, 2));
+    merge_extra(o, p->extra);
+    return o;
+}
+
+static json_t *motor_json(const struct lk_assembly *a, int i)
+{
+    const struct lk_motor *m = &a->motors[i];
+    json_t *o = json_object();
+    json_object_set_new(o, "id", json_string(m->id));
+    json_object_set_new(o, "pin", json_string(a->pins[m->pin].id));
+    if (m->kind == LK_MOTOR_ANGLES) {
+        json_object_set_new(o, "angles", jnums(m->angles, (size_t)m->n_angles));
+    } else {
+        json_object_set_new(o, "speed", jnum(m->speed));
+        json_object_set_new(o, "offset", jnum(m->offset));
+    }
+    merge_extra(o, m->extra);
+    return o;
+}
+
+static json_t *marker_json(const struct lk_assembly *a, int i)
+{
+    const struct lk_marker *mk = &a->markers[i];
+    json_t *o = json_pack("{s:s, s:s, s:o}", "id", mk->id, "component",
+                          a->comps[mk->component].id, "q", jnums(mk->q, 2));
+    merge_extra(o, mk->extra);
+    return o;
+}
+
+/* Member `key` of `doc`: the array of item(a, i) for i < n. */
+static void write_section(json_t *doc, const char *key, const struct lk_assembly *a, int n,
+                          json_t *(*item)(const struct lk_assembly *a, int i))
+{
+    json_t *arr = json_array();
+    for (int i = 0; arr && i < n; i++)
+        json_array_append_new(arr, item(a, i));
+    json_object_set_new(doc, key, arr);
+}
+
 json_t *lk_io_assembly_to_json(const struct lk_assembly *a)
 {
     unsigned long failures = json_failures;
@@ -947,76 +983,12 @@ json_t *lk_io_assembly_to_json(const struct lk_assembly *a)
     if (a->units)
         json_object_set_new(doc, "units", json_string(a->units));
     json_object_set_new(doc, "samples", json_integer(a->samples));
-    json_t *comps = json_array();
-    for (int i = 0; comps && i < a->n_comps; i++) {
-        const struct lk_component *c = &a->comps[i];
-        json_t *o = json_object();
-        json_object_set_new(o, "id", json_string(c->id));
-        json_object_set_new(o, "state", jnums(c->state, 3));
-        if (c->role != LK_ROLE_NONE)
-            json_object_set_new(o, "role", json_string(ROLE_NAMES[c->role]));
-        if (c->fixed)
-            json_object_set_new(o, "fixed", json_true());
-        if (c->has_segment) {
-            json_t *seg = json_array();
-            json_array_append_new(seg, jnums(c->segment[0], 2));
-            json_array_append_new(seg, jnums(c->segment[1], 2));
-            json_object_set_new(o, "segment", seg);
-        }
-        if (c->n_outline > 0) {
-            json_t *ol = json_array();
-            for (int k = 0; k < c->n_outline; k++)
-                json_array_append_new(ol, jnums(c->outline + 2 * k, 2));
-            json_object_set_new(o, "outline", ol);
-        }
-        if (!c->optimize)
-            json_object_set_new(o, "optimize", json_false());
-        merge_extra(o, c->extra);
-        json_array_append_new(comps, o);
-    }
-    json_object_set_new(doc, "components", comps);
-    json_t *pins = json_array();
-    for (int i = 0; pins && i < a->n_pins; i++) {
-        const struct lk_pin *p = &a->pins[i];
-        json_t *o = json_object();
-        json_object_set_new(o, "id", json_string(p->id));
-        json_object_set_new(o, "a", json_string(a->comps[p->a].id));
-        json_object_set_new(o, "qa", jnums(p->qa, 2));
-        json_object_set_new(o, "b", json_string(a->comps[p->b].id));
-        json_object_set_new(o, "qb", jnums(p->qb, 2));
-        merge_extra(o, p->extra);
-        json_array_append_new(pins, o);
-    }
-    json_object_set_new(doc, "pins", pins);
-    json_t *motors = json_array();
-    for (int i = 0; motors && i < a->n_motors; i++) {
-        const struct lk_motor *m = &a->motors[i];
-        json_t *o = json_object();
-        json_object_set_new(o, "id", json_string(m->id));
-        json_object_set_new(o, "pin", json_string(a->pins[m->pin].id));
-        if (m->kind == LK_MOTOR_ANGLES) {
-            json_object_set_new(o, "angles", jnums(m->angles, (size_t)m->n_angles));
-        } else {
-            json_object_set_new(o, "speed", jnum(m->speed));
-            json_object_set_new(o, "offset", jnum(m->offset));
-        }
-        merge_extra(o, m->extra);
-        json_array_append_new(motors, o);
-    }
-    json_object_set_new(doc, "motors", motors);
+    write_section(doc, "components", a, a->n_comps, component_json);
+    write_section(doc, "pins", a, a->n_pins, pin_json);
+    write_section(doc, "motors", a, a->n_motors, motor_json);
     if (a->driver >= 0 && a->driver < a->n_motors)
         json_object_set_new(doc, "driver", json_string(a->motors[a->driver].id));
-    json_t *markers = json_array();
-    for (int i = 0; markers && i < a->n_markers; i++) {
-        const struct lk_marker *mk = &a->markers[i];
-        json_t *o = json_object();
-        json_object_set_new(o, "id", json_string(mk->id));
-        json_object_set_new(o, "component", json_string(a->comps[mk->component].id));
-        json_object_set_new(o, "q", jnums(mk->q, 2));
-        merge_extra(o, mk->extra);
-        json_array_append_new(markers, o);
-    }
-    json_object_set_new(doc, "markers", markers);
+    write_section(doc, "markers", a, a->n_markers, marker_json);
     if (a->has_target) {
         const struct lk_target *t = &a->target;
         json_t *o = json_object();
