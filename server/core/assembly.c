@@ -245,16 +245,27 @@ static int grow(void **arr, int n, size_t size)
     return 0;
 }
 
+/*
+ * Item `n` of the array *arr of `size`-byte items whose first member is `char *id`:
+ * zeroed, with a copy of `id`. NULL when out of memory; raising the count is the
+ * caller's.
+ */
+static void *append(void **arr, int n, size_t size, const char *id)
+{
+    int fail = 0;
+    if (grow(arr, n, size))
+        return NULL;
+    char *item = (char *)*arr + (size_t)n * size;
+    memset(item, 0, size);
+    *(char **)item = lk__strdup(id, &fail);
+    return fail ? NULL : item;
+}
+
 int lk_assembly_add_component(struct lk_assembly *a, const char *id, const double state[3],
                               enum lk_role role, int fixed)
 {
-    int fail = 0;
-    if (grow((void **)&a->comps, a->n_comps, sizeof *a->comps))
-        return LK_ENOMEM;
-    struct lk_component *c = &a->comps[a->n_comps];
-    memset(c, 0, sizeof *c);
-    c->id = lk__strdup(id, &fail);
-    if (fail)
+    struct lk_component *c = append((void **)&a->comps, a->n_comps, sizeof *c, id);
+    if (!c)
         return LK_ENOMEM;
     memcpy(c->state, state, sizeof c->state);
     c->role = role;
@@ -266,15 +277,10 @@ int lk_assembly_add_component(struct lk_assembly *a, const char *id, const doubl
 int lk_assembly_add_pin(struct lk_assembly *a, const char *id, int ca, const double qa[2],
                         int cb, const double qb[2])
 {
-    int fail = 0;
     if (ca < 0 || ca >= a->n_comps || cb < 0 || cb >= a->n_comps)
         return LK_EINVAL;
-    if (grow((void **)&a->pins, a->n_pins, sizeof *a->pins))
-        return LK_ENOMEM;
-    struct lk_pin *p = &a->pins[a->n_pins];
-    memset(p, 0, sizeof *p);
-    p->id = lk__strdup(id, &fail);
-    if (fail)
+    struct lk_pin *p = append((void **)&a->pins, a->n_pins, sizeof *p, id);
+    if (!p)
         return LK_ENOMEM;
     p->a = ca;
     p->b = cb;
@@ -285,15 +291,10 @@ int lk_assembly_add_pin(struct lk_assembly *a, const char *id, int ca, const dou
 
 static struct lk_motor *new_motor(struct lk_assembly *a, const char *id, int pin)
 {
-    int fail = 0;
     if (pin < 0 || pin >= a->n_pins)
         return NULL;
-    if (grow((void **)&a->motors, a->n_motors, sizeof *a->motors))
-        return NULL;
-    struct lk_motor *m = &a->motors[a->n_motors];
-    memset(m, 0, sizeof *m);
-    m->id = lk__strdup(id, &fail);
-    if (fail)
+    struct lk_motor *m = append((void **)&a->motors, a->n_motors, sizeof *m, id);
+    if (!m)
         return NULL;
     m->pin = pin;
     return m;
@@ -335,15 +336,10 @@ int lk_assembly_add_motor_speed(struct lk_assembly *a, const char *id, int pin, 
 
 int lk_assembly_add_marker(struct lk_assembly *a, const char *id, int comp, const double q[2])
 {
-    int fail = 0;
     if (comp < 0 || comp >= a->n_comps)
         return LK_EINVAL;
-    if (grow((void **)&a->markers, a->n_markers, sizeof *a->markers))
-        return LK_ENOMEM;
-    struct lk_marker *mk = &a->markers[a->n_markers];
-    memset(mk, 0, sizeof *mk);
-    mk->id = lk__strdup(id, &fail);
-    if (fail)
+    struct lk_marker *mk = append((void **)&a->markers, a->n_markers, sizeof *mk, id);
+    if (!mk)
         return LK_ENOMEM;
     mk->component = comp;
     memcpy(mk->q, q, sizeof mk->q);
