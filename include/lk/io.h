@@ -86,6 +86,13 @@ json_t *lk_io_optrun_summary_to_json(const struct lk_optrun_result *r, long long
 json_t *lk_io_parse(const char *text, size_t len, struct lk_error *err);
 
 /*
+ * The nesting depth of JSON text (brackets outside strings), for refusing a document
+ * nested too deep before a parser builds it: the deepest level, or the first level past
+ * `cap`, where the scan stops (then its 1-based `line` and `col`, each may be NULL).
+ */
+int lk_io_json_depth(const char *text, size_t len, int cap, int *line, int *col);
+
+/*
  * Out-of-memory tracking for jansson, whose setters fail quietly: when an allocation
  * fails inside json_object_set_new(), json_array_append_new() or a constructor, the value
  * is simply left out of the document. lk_io_track_json() routes jansson's allocations
