@@ -969,14 +969,28 @@ static void write_section(json_t *doc, const char *key, const struct lk_assembly
     json_object_set_new(doc, key, arr);
 }
 
+/* A new document {"format": `format`, "version": 1}, or NULL. */
+static json_t *new_document(const char *format)
+{
+    return json_pack("{s:s, s:i}", "format", format, "version", 1);
+}
+
+/* `doc`, or NULL (`doc` freed) when a value was left out of it: jansson failed to
+ * allocate since the count was `failures`. */
+static json_t *whole(json_t *doc, unsigned long failures)
+{
+    if (json_failures == failures)
+        return doc;
+    json_decref(doc);
+    return NULL;
+}
+
 json_t *lk_io_assembly_to_json(const struct lk_assembly *a)
 {
     unsigned long failures = json_failures;
-    json_t *doc = json_object();
+    json_t *doc = new_document("linkage-assembly");
     if (!doc)
         return NULL;
-    json_object_set_new(doc, "format", json_string("linkage-assembly"));
-    json_object_set_new(doc, "version", json_integer(1));
     if (a->name)
         json_object_set_new(doc, "name", json_string(a->name));
     if (a->units)
@@ -1003,11 +1017,7 @@ json_t *lk_io_assembly_to_json(const struct lk_assembly *a)
         json_object_set_new(doc, "target", o);
     }
     merge_extra(doc, a->extra);
-    if (json_failures != failures) {
-        json_decref(doc); /* a value is missing */
-        return NULL;
-    }
-    return doc;
+    return whole(doc, failures);
 }
 
 char *lk_io_write_assembly(const struct lk_assembly *a)
@@ -1040,11 +1050,9 @@ char *lk_io_write_assembly(const struct lk_assembly *a)
 json_t *lk_io_motion_to_json(const struct lk_assembly *a, const struct lk_motion *m)
 {
     unsigned long failures = json_failures;
-    json_t *doc = json_object();
+    json_t *doc = new_document("linkage-motion");
     if (!doc)
         return NULL;
-    json_object_set_new(doc, "format", json_string("linkage-motion"));
-    json_object_set_new(doc, "version", json_integer(1));
     json_object_set_new(doc, "samples", json_integer(m->samples));
     json_object_set_new(doc, "solved", json_integer(m->solved));
     json_object_set_new(doc, "characteristic_length", jnum(m->characteristic_length));
@@ -1079,11 +1087,7 @@ json_t *lk_io_motion_to_json(const struct lk_assembly *a, const struct lk_motion
     json_object_set_new(doc, "markers", markers);
     json_object_set_new(doc, "sigma_min", jnums(m->sigma_min, (size_t)m->solved));
     json_object_set_new(doc, "residual", jnums(m->residual, (size_t)m->solved));
-    if (json_failures != failures) {
-        json_decref(doc);
-        return NULL;
-    }
-    return doc;
+    return whole(doc, failures);
 }
 
 /* ---------------------------------------------------------------- files */
