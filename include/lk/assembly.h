@@ -13,6 +13,8 @@
  *
  * Thread-safety: an assembly is plain data. Reading one from several threads is safe;
  * changing one while another thread reads it is not.
+ *
+ * Layer: core, liblk.a.
  */
 #ifndef LK_ASSEMBLY_H
 #define LK_ASSEMBLY_H

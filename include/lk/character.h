@@ -14,6 +14,8 @@
  * whole character periodic, and phases apply at the sample resolution 2 pi / N.
  *
  * Thread-safety: safe from any thread on distinct arguments.
+ *
+ * Layer: io, liblkio.a.
  */
 #ifndef LK_CHARACTER_H
 #define LK_CHARACTER_H

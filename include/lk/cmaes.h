@@ -43,6 +43,8 @@
  *
  * Errors: functions return 0 or a negative LK_E* code (include/lk/err.h). A function that
  * fails leaves the object as it was, unless its comment says otherwise.
+ *
+ * Layer: core, liblk.a.
  */
 #ifndef LK_CMAES_H
 #define LK_CMAES_H

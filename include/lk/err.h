@@ -5,6 +5,8 @@
  * to know more (which pin, which sample, what was expected), it passes a caller-owned
  * struct lk_error; the first error recorded wins and nothing is allocated on the error
  * path. All functions here are safe from any thread.
+ *
+ * Layer: core, liblk.a.
  */
 #ifndef LK_ERR_H
 #define LK_ERR_H

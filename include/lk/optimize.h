@@ -22,6 +22,8 @@
  *
  * Thread-safety: a design space is read-only after init and may be shared by threads;
  * an evaluator is not thread-safe: one per thread.
+ *
+ * Layer: core, liblk.a.
  */
 #ifndef LK_OPTIMIZE_H
 #define LK_OPTIMIZE_H

@@ -10,6 +10,8 @@
  * minimum, both reading the search read-only (safe from any thread at once); the
  * results depend only on the seed and the pair, never on the thread that computed them.
  * The search itself starts no threads.
+ *
+ * Layer: core, liblk.a.
  */
 #ifndef LK_SEARCH_H
 #define LK_SEARCH_H

@@ -28,6 +28,8 @@
  * Ownership: a struct lk_shape owns its arrays; lk_shape_release() frees them.
  * Thread-safety: plain data and reentrant functions, safe from any thread on distinct
  * arguments. Pure math in liblk.a: no I/O.
+ *
+ * Layer: core, liblk.a (the file fields at the end: io, liblkio.a).
  */
 #ifndef LK_SHAPE_H
 #define LK_SHAPE_H

@@ -11,6 +11,8 @@
  *
  * Thread-safety: a struct lk_solver is not thread-safe; use one per thread. Different
  * solvers, even on the same (unchanging) assembly, run concurrently without locks.
+ *
+ * Layer: core, liblk.a.
  */
 #ifndef LK_SOLVE_H
 #define LK_SOLVE_H
