@@ -133,8 +133,9 @@ static int on_progress(void *ctx, const struct lk_optrun_progress *p)
     char *text = o ? job_progress_text(o, r->progress) : NULL;
     json_decref(o);
     int cancel = 0, pause = 0;
-    int rc = text ? store_job_progress(r->job, r->token, text, p->checkpoint, p->checkpoint_len,
-                                       (int64_t)time(NULL), LEASE_S, &cancel, &pause)
+    int rc = text ? store_job_progress(r->job, r->token, text, p->checkpoint,
+                                       p->checkpoint_len, (int64_t)time(NULL), LEASE_S,
+                                       &cancel, &pause)
                   : STORE_ERROR;
     free(r->progress);
     r->progress = text; /* the history goes on from here */
