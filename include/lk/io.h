@@ -1,7 +1,8 @@
 /*
- * JSON in and out: the linkage-assembly document (shared FORMAT.md) and the
- * linkage-motion document, with jansson. This layer (liblkio.a) sits between the core
- * (liblk.a, no I/O) and the programs: the `linkage` command and the `linkaged` daemon.
+ * JSON in and out (io layer, liblkio.a): the linkage-assembly document (shared
+ * FORMAT.md), the linkage-motion document and candidate lists, with jansson. This layer
+ * sits on the core (liblk.a, no I/O); the run layer (liblkrun.a: threads and runs) and
+ * the programs, the `linkage` command and the `linkaged` daemon, sit on it.
  *
  * Reading validates everything and reports the first problem with its JSON path
  * ("$.pins[2].b: unknown component 'shinn'"); unknown fields are kept in the assembly's
@@ -14,8 +15,11 @@
 
 #include <jansson.h>
 #include <stddef.h>
+#include <stdint.h>
 
 #include "lk/assembly.h"
+#include "lk/optimize.h"
+#include "lk/search.h"
 #include "lk/solve.h"
 
 /* Largest document the readers accept, bytes. */
@@ -51,12 +55,42 @@ char *lk_io_write_assembly(const struct lk_assembly *a);
  * lk_io_assembly_to_json(). */
 json_t *lk_io_motion_to_json(const struct lk_assembly *a, const struct lk_motion *m);
 
+/* One candidate / a ranked list (lk/search.h) as JSON, ids from `src`, the assembly
+ * searched; with each candidate's assembly and motion when asked (caller decrefs). */
+json_t *lk_candidate_to_json(const struct lk_assembly *src, const struct lk_candidate *c,
+                             int with_assembly, int with_motion);
+json_t *lk_candidates_to_json(const struct lk_assembly *src, const struct lk_candidates *c,
+                              int with_assembly, int with_motion);
+
+/* FNV-1a hash of the assembly's canonical text: says which assembly a list belongs to. */
+uint64_t lk_assembly_fingerprint(const struct lk_assembly *a);
+
+/*
+ * Optimization runs (lk/optimize.h) as JSON, caller decrefs (NULL when out of memory); a
+ * number that is not finite is written as null. The terms: {total, marker, state, joint,
+ * singular, valid}. One generation, as a job's "progress": {generation, evaluations,
+ * best, mean, sigma, marker_rms, sigma_min_min, terms}. A finished job's summary:
+ * {kind: "optimize", job, evaluations, seed, stop, before, after, marker_rms_before,
+ * marker_rms_after, sigma_min_min_before, sigma_min_min_after}.
+ */
+json_t *lk_io_terms_to_json(const struct lk_objective_terms *t);
+json_t *lk_io_optrun_progress_to_json(const struct lk_optrun_progress *p);
+json_t *lk_io_optrun_summary_to_json(const struct lk_optrun_result *r, long long job,
+                                     long long seed);
+
 /*
  * Parse JSON text with the readers' limits (size, nesting depth, duplicate keys,
  * numbers that overflow); caller decrefs. NULL with `err` set on failure (LK_ENOMEM when
  * memory ran out, LK_EFORMAT and friends for the text).
  */
 json_t *lk_io_parse(const char *text, size_t len, struct lk_error *err);
+
+/*
+ * The nesting depth of JSON text (brackets outside strings), for refusing a document
+ * nested too deep before a parser builds it: the deepest level, or the first level past
+ * `cap`, where the scan stops (then its 1-based `line` and `col`, each may be NULL).
+ */
+int lk_io_json_depth(const char *text, size_t len, int cap, int *line, int *col);
 
 /*
  * Out-of-memory tracking for jansson, whose setters fail quietly: when an allocation

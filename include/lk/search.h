@@ -10,6 +10,8 @@
  * minimum, both reading the search read-only (safe from any thread at once); the
  * results depend only on the seed and the pair, never on the thread that computed them.
  * The search itself starts no threads.
+ *
+ * Layer: core, liblk.a.
  */
 #ifndef LK_SEARCH_H
 #define LK_SEARCH_H
@@ -88,6 +90,19 @@ int lk_search_validate(const struct lk_search *s, const struct lk_minimum *m,
                        struct lk_candidate *out);
 
 void lk_candidate_release(struct lk_candidate *c);
+
+/* A ranked list of candidates for one motor, as a candidate search returns it (the
+ * threaded search of lk/candidates.h, the auto-design callback of lk/beam.h). */
+struct lk_candidates {
+    int n;       /* items kept (at most `count`), best first */
+    int minima;  /* distinct minima found over all pairs */
+    int valid;   /* how many of those validated */
+    int pairs;   /* pairs searched */
+    struct lk_candidate *items;
+};
+
+/* Release every item and the array; `c` is left empty. */
+void lk_candidates_release(struct lk_candidates *c);
 
 /* Ranking: valid first, then marker_rms, state_rms, larger sigma_min_min; qsort order. */
 int lk_candidate_compare(const void *x, const void *y);

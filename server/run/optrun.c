@@ -1,7 +1,13 @@
 /*
  * Global optimization runs: CMA-ES ask and tell, the population spread over worker
- * threads (one evaluator each, rows handed out by an atomic counter, so the values do not
- * depend on which thread computed them), progress and a checkpoint per generation.
+ * threads, progress and a checkpoint per generation.
+ *
+ * DESIGN
+ *  - Threads: per generation the caller's thread and up to 63 more, started and joined
+ *    within eval_population(); one evaluator each, rows handed out by an atomic counter,
+ *    so the values do not depend on which thread computed them.
+ *  - The callbacks (progress, checkpoint) run on the caller's thread, between
+ *    generations.
  *
  * Checkpoint blob: "LKOR" magic, version, the fingerprint of the mechanism and the
  * dimension, the best terms so far, then the CMA-ES state blob (lk_cmaes_save()).
@@ -12,9 +18,10 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "lk/candidates.h"
 #include "lk/cmaes.h"
+#include "lk/io.h"
 #include "lk/optrun.h"
+#include "lk/rng.h"
 
 void lk_optrun_defaults(struct lk_optrun_options *o)
 {
@@ -24,12 +31,6 @@ void lk_optrun_defaults(struct lk_optrun_options *o)
     o->threads = 1;
     o->sigma0 = 0.05;
     lk_objective_defaults(&o->weights);
-}
-
-void lk_optrun_result_release(struct lk_optrun_result *r)
-{
-    lk_assembly_release(&r->assembly);
-    memset(r, 0, sizeof *r);
 }
 
 struct pool {
@@ -88,22 +89,13 @@ static void eval_population(struct pool *p, int threads)
 #define PROBE_N 16
 #define PROBE_MIN 1e-4
 
+/* A standard normal deviate by Box-Muller from two splitmix64 draws of `st`. */
 static double probe_normal(uint64_t *st)
 {
     double u1, u2;
     do {
-        *st += 0x9E3779B97F4A7C15ull;
-        uint64_t z = *st;
-        z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-        z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-        z ^= z >> 31;
-        u1 = (double)(z >> 11) * (1.0 / 9007199254740992.0);
-        *st += 0x9E3779B97F4A7C15ull;
-        z = *st;
-        z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-        z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-        z ^= z >> 31;
-        u2 = (double)(z >> 11) * (1.0 / 9007199254740992.0);
+        u1 = lk_splitmix64_unit(st);
+        u2 = lk_splitmix64_unit(st);
     } while (u1 <= 0);
     return sqrt(-2 * log(u1)) * cos(2 * M_PI * u2);
 }
@@ -279,24 +271,34 @@ int lk_optrun(const struct lk_assembly *mech, const struct lk_target *target,
         }
         if ((rc = lk_cmaes_tell(&cm, pool.fit)) != 0 && rc != LK_ENOMEM)
             break;
-        if (opt->checkpoint) {
+        const void *ck = NULL;
+        size_t ck_len = 0;
+        if (opt->checkpoint || opt->progress) {
             size_t bn = sizeof(struct blob_head) + lk_cmaes_state_size(&cm);
             void *nb = realloc(blob, bn);
-            if (!nb)
+            if (!nb && opt->checkpoint)
                 goto nomem;
-            blob = nb;
-            struct blob_head h = {.magic = MAGIC, .version = 1, .fingerprint = fp, .dim = n,
-                                  .best = best};
-            memcpy(blob, &h, sizeof h);
-            if (lk_cmaes_save(&cm, (char *)blob + sizeof h, bn - sizeof h) == 0)
-                opt->checkpoint(opt->ctx, blob, bn);
+            if (nb) {
+                blob = nb;
+                struct blob_head h = {.magic = MAGIC, .version = 1, .fingerprint = fp,
+                                      .dim = n, .best = best};
+                memcpy(blob, &h, sizeof h);
+                if (lk_cmaes_save(&cm, (char *)blob + sizeof h, bn - sizeof h) == 0) {
+                    ck = blob;
+                    ck_len = bn;
+                }
+            }
+            if (ck && opt->checkpoint)
+                opt->checkpoint(opt->ctx, ck, ck_len);
         }
         struct lk_optrun_progress pr = {.generation = lk_cmaes_generation(&cm),
                                         .evaluations = lk_cmaes_evaluations(&cm),
                                         .best = best.total,
                                         .mean = mean,
                                         .terms = best,
-                                        .sigma = lk_cmaes_sigma(&cm)};
+                                        .sigma = lk_cmaes_sigma(&cm),
+                                        .checkpoint = ck,
+                                        .checkpoint_len = ck_len};
         if (opt->progress && opt->progress(opt->ctx, &pr)) {
             res->canceled = 1;
             break;
