@@ -22,6 +22,8 @@
  *
  * Thread-safety: a design space is read-only after init and may be shared by threads;
  * an evaluator is not thread-safe: one per thread.
+ *
+ * Layer: core, liblk.a.
  */
 #ifndef LK_OPTIMIZE_H
 #define LK_OPTIMIZE_H
@@ -171,5 +173,35 @@ int lk_robustness(const struct lk_assembly *a, double tol, int trials, unsigned 
 /* The perturbation lk_robustness() applies in trial `k` of `seed`: pin coordinates moved
  * in place (so that another program can re-run the same trials). */
 void lk_robustness_perturb(struct lk_assembly *a, double tol, unsigned long long seed, int k);
+
+/* ---------------------------------------------------------------- runs
+ * The records of an optimization run. The runner, with its threads, is the run layer's
+ * lk_optrun() (lk/optrun.h); io writes the records as JSON (lk/io.h). */
+
+/* One generation. */
+struct lk_optrun_progress {
+    long long generation, evaluations;
+    double best, mean;             /* objective of the best so far, population mean */
+    struct lk_objective_terms terms; /* of the best so far */
+    double sigma;                  /* CMA-ES step size */
+    /* This generation's checkpoint, the blob `checkpoint` gets (borrowed for the call),
+     * or NULL when it could not be made: then the previous one stands. */
+    const void *checkpoint;
+    size_t checkpoint_len;
+};
+
+/* A finished run. */
+struct lk_optrun_result {
+    struct lk_assembly assembly; /* the optimized mechanism */
+    struct lk_objective_terms before, after;
+    long long evaluations, generations;
+    int restarts;       /* IPOP restarts done */
+    double sigma_floor; /* the floor the run held: the weights', or the start's if lower */
+    const char *stop; /* static: why it stopped ("maxevals", "canceled", ...) */
+    int canceled;
+};
+
+/* Frees the result's contents, not `r`. */
+void lk_optrun_result_release(struct lk_optrun_result *r);
 
 #endif

@@ -184,7 +184,9 @@ static int random_dyad(struct builder *b, int p, const double pp[2], int q, cons
         dmax = fmax(dmax, d);
     }
     lk_motion_release(&m);
-    if (dmin < 10)
+    /* Ends that keep their distance are on one rigid part: the dyad would be a rigid
+     * triangle, its link a copy of that part and no link to find again. */
+    if (dmin < 10 || dmax - dmin < 0.05 * dmax)
         return -1;
     double sum = dmax * uniform(&b->rng, 1.15, 1.7), diff = dmin * uniform(&b->rng, 0, 0.8);
     double l1 = 0.5 * (sum + diff), l2 = 0.5 * (sum - diff);

@@ -11,6 +11,7 @@
 #include "core/internal.h"
 #include "lk/optimize.h"
 #include "lk/reach.h"
+#include "lk/rng.h"
 
 void lk_objective_defaults(struct lk_objective_weights *w)
 {
@@ -417,29 +418,16 @@ int lk_evaluate(struct lk_evaluator *e, const double *x, struct lk_objective_ter
 
 /* ---------------------------------------------------------------- robustness */
 
-static uint64_t mix(uint64_t *x)
-{
-    uint64_t z = (*x += 0x9E3779B97F4A7C15ull);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-    return z ^ (z >> 31);
-}
-
-static double uni(uint64_t *x)
-{
-    return (double)(mix(x) >> 11) * (1.0 / 9007199254740992.0);
-}
-
 void lk_robustness_perturb(struct lk_assembly *a, double tol, unsigned long long seed, int k)
 {
     /* One generator per trial, so that any trial can be re-run alone. */
     uint64_t st = (seed ^ 0x5DEECE66Dull) + 0x9E3779B97F4A7C15ull * (uint64_t)(k + 1);
-    mix(&st);
+    lk_splitmix64(&st);
     for (int i = 0; i < a->n_pins; i++) {
-        a->pins[i].qa[0] += tol * (2 * uni(&st) - 1);
-        a->pins[i].qa[1] += tol * (2 * uni(&st) - 1);
-        a->pins[i].qb[0] += tol * (2 * uni(&st) - 1);
-        a->pins[i].qb[1] += tol * (2 * uni(&st) - 1);
+        a->pins[i].qa[0] += tol * (2 * lk_splitmix64_unit(&st) - 1);
+        a->pins[i].qa[1] += tol * (2 * lk_splitmix64_unit(&st) - 1);
+        a->pins[i].qb[0] += tol * (2 * lk_splitmix64_unit(&st) - 1);
+        a->pins[i].qb[1] += tol * (2 * lk_splitmix64_unit(&st) - 1);
     }
 }
 
@@ -566,4 +554,12 @@ out:
     free(start);
     free(drifts);
     return rc;
+}
+
+/* ---------------------------------------------------------------- runs */
+
+void lk_optrun_result_release(struct lk_optrun_result *r)
+{
+    lk_assembly_release(&r->assembly);
+    memset(r, 0, sizeof *r);
 }
