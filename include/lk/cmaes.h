@@ -151,6 +151,15 @@ int lk_cmaes_tell(struct lk_cmaes *c, const double *fitness);
 /* Why the run stopped (enum lk_cmaes_stop), or LK_CMAES_RUNNING (0). */
 int lk_cmaes_stop(const struct lk_cmaes *c);
 
+/*
+ * Change the evaluation budget (0: no limit), for a run continued with a larger one: a
+ * run that stopped only because its budget ran out goes on when the new budget is
+ * larger. Returns 0 or LK_EINVAL.
+ */
+int lk_cmaes_set_max_evals(struct lk_cmaes *c, long long max_evals);
+/* The evaluation budget (0: none). */
+long long lk_cmaes_max_evals(const struct lk_cmaes *c);
+
 /* Static name of a stop reason ("tolx"); never NULL. */
 const char *lk_cmaes_stop_name(int reason);
 

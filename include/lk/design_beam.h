@@ -36,14 +36,31 @@ struct lk_design_beam_options {
     void *progress_ctx;
 };
 
-struct lk_design_result {
+/* One complete design of the last beam. */
+struct lk_design_final {
     struct lk_assembly assembly;
+    double marker_rms, sigma_min_min;
+    char *log; /* one line per step */
+};
+
+struct lk_design_result {
+    struct lk_assembly assembly; /* the best design */
     int steps;
     double marker_rms, sigma_min_min;
     char *log; /* one line per step of the chosen design */
+    /* Every design of the last beam, best first (the best again as final[0]): the
+     * complete topologies a global search goes on with. */
+    int n_final;
+    struct lk_design_final *final;
 };
 
 /*
+ * A motor whose search yields an exact link (lk_minimum.exact, motion error below
+ * 1e-9 L0, within reach) takes that link alone: a motion made by a real mechanism is
+ * rebuilt link by link, and the other motors of that design are not searched at that
+ * step. Designs whose motion equals one already kept (marker error and sigma_min_min to
+ * 1e-12) are dropped from the beam, so that the beam holds distinct designs.
+ *
  * Run the loop on `input`: 0, or a negative code with `err` (the input does not move
  * validly, no design in the beam has a valid replacement at some step, LK_ENOMEM).
  * Release `res` with lk_design_result_release().

@@ -421,6 +421,21 @@ int lk_cmaes_stop(const struct lk_cmaes *c)
     return c->stop;
 }
 
+long long lk_cmaes_max_evals(const struct lk_cmaes *c)
+{
+    return c->max_evals;
+}
+
+int lk_cmaes_set_max_evals(struct lk_cmaes *c, long long max_evals)
+{
+    if (!c || max_evals < 0)
+        return LK_EINVAL;
+    c->max_evals = max_evals;
+    if (c->stop == LK_CMAES_MAXEVALS && (max_evals == 0 || c->evals < max_evals))
+        c->stop = LK_CMAES_RUNNING;
+    return 0;
+}
+
 const char *lk_cmaes_stop_name(int reason)
 {
     static const char *const names[] = {

@@ -33,6 +33,16 @@ static int node_cmp(const void *x, const void *y)
     return (p->sigma_min_min < q->sigma_min_min) - (p->sigma_min_min > q->sigma_min_min);
 }
 
+/* A candidate this close to the target is an exact link (units of L0). */
+#define EXACT_RMS 1e-9
+
+/* Two designs whose motion is the same to rounding: one of them is enough. */
+static int same_motion(const struct node *p, const struct node *q)
+{
+    return fabs(p->marker_rms - q->marker_rms) <= 1e-12 * fmax(1.0, p->marker_rms) &&
+           fabs(p->sigma_min_min - q->sigma_min_min) <= 1e-12 * fmax(1.0, p->sigma_min_min);
+}
+
 static char *append_line(const char *log, const char *line)
 {
     size_t n = log ? strlen(log) : 0, m = strlen(line);
@@ -111,7 +121,10 @@ int lk_design_beam(const struct lk_assembly *input, const struct lk_design_beam_
                 }
                 if (src)
                     continue;
-                for (int k = 0; k < cs.n && ne < cap; k++) {
+                /* An exact link for this motor: take it alone and search no further. */
+                int exact = cs.n > 0 && cs.items[0].valid && cs.items[0].min.exact &&
+                            cs.items[0].within_reach && cs.items[0].marker_rms <= EXACT_RMS;
+                for (int k = 0; k < (exact ? 1 : cs.n) && ne < cap; k++) {
                     struct lk_candidate *c = &cs.items[k];
                     if (!c->valid)
                         continue;
@@ -131,6 +144,8 @@ int lk_design_beam(const struct lk_assembly *input, const struct lk_design_beam_
                     ne++;
                 }
                 lk_candidates_release(&cs);
+                if (exact)
+                    break;
             }
         }
         for (int i = 0; i < nb; i++)
@@ -144,13 +159,30 @@ int lk_design_beam(const struct lk_assembly *input, const struct lk_design_beam_
             goto out;
         }
         qsort(next, (size_t)ne, sizeof *next, node_cmp);
-        nb = ne < W ? ne : W;
-        memcpy(beam, next, (size_t)nb * sizeof *beam);
-        for (int i = nb; i < ne; i++)
-            node_release(&next[i]);
+        nb = 0;
+        for (int i = 0; i < ne; i++) {
+            if (nb < W && !(nb > 0 && same_motion(&beam[nb - 1], &next[i])))
+                beam[nb++] = next[i];
+            else
+                node_release(&next[i]);
+        }
         free(next);
         if (opt->progress)
             opt->progress(opt->progress_ctx, step, beam[0].marker_rms, beam[0].log);
+    }
+    res->final = calloc((size_t)nb, sizeof *res->final);
+    if (!res->final)
+        goto nomem;
+    for (int i = 0; i < nb; i++) {
+        struct lk_design_final *f = &res->final[res->n_final];
+        if (lk_assembly_copy(&f->assembly, &beam[i].a))
+            goto nomem_result;
+        f->marker_rms = beam[i].marker_rms;
+        f->sigma_min_min = beam[i].sigma_min_min;
+        f->log = beam[i].log ? strdup(beam[i].log) : NULL;
+        res->n_final++;
+        if (beam[i].log && !f->log)
+            goto nomem_result;
     }
     res->assembly = beam[0].a;
     lk_assembly_init(&beam[0].a);
@@ -160,6 +192,8 @@ int lk_design_beam(const struct lk_assembly *input, const struct lk_design_beam_
     beam[0].log = NULL;
     res->steps = step;
     goto out;
+nomem_result:
+    lk_design_result_release(res);
 nomem:
     rc = lk_error_set(err, LK_ENOMEM, -1, NULL, "out of memory");
 out:
@@ -173,5 +207,10 @@ void lk_design_result_release(struct lk_design_result *r)
 {
     lk_assembly_release(&r->assembly);
     free(r->log);
+    for (int i = 0; i < r->n_final; i++) {
+        lk_assembly_release(&r->final[i].assembly);
+        free(r->final[i].log);
+    }
+    free(r->final);
     memset(r, 0, sizeof *r);
 }

@@ -233,6 +233,10 @@ int lk_optrun(const struct lk_assembly *mech, const struct lk_target *target,
     if ((rc = lk_evaluate(pool.ev[0], x0, &res->before)))
         goto nomem;
     res->sigma_floor = w.sigma_floor;
+    /* The start's pose, before the probe evaluates other points on the same evaluator. */
+    int have_pose = res->before.valid;
+    if (have_pose)
+        memcpy(best_pose, lk_evaluator_motion(pool.ev[0])->states, sizeof(double) * n3);
     double sigma0 = opt->sigma0 > 0 ? opt->sigma0 : 0.05;
     if (!opt->resume) {
         rc = probe_sigma(&pool, threads, x0, lo, hi, n, opt->seed, &sigma0);
@@ -253,9 +257,6 @@ int lk_optrun(const struct lk_assembly *mech, const struct lk_target *target,
         goto fail;
     }
     struct lk_objective_terms best = res->before;
-    int have_pose = res->before.valid;
-    if (have_pose)
-        memcpy(best_pose, lk_evaluator_motion(pool.ev[0])->states, sizeof(double) * n3);
     memcpy(best_x, x0, sizeof(double) * n);
     memcpy(ref_x, x0, sizeof(double) * n);
     if (opt->resume) {
@@ -280,6 +281,9 @@ int lk_optrun(const struct lk_assembly *mech, const struct lk_target *target,
             best = h->best;
             memcpy(best_x, lk_cmaes_best_x(&cm), sizeof(double) * n);
         }
+        /* A continuation may bring a larger budget than the saved run had. */
+        if (opt->evals > lk_cmaes_max_evals(&cm) && lk_cmaes_max_evals(&cm) > 0)
+            lk_cmaes_set_max_evals(&cm, opt->evals);
         /* The reference the saved run assembled from, so that it continues identically. */
         memcpy(ref_x, body, sizeof(double) * n);
         for (int t = 0; t < threads; t++)
