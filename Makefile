@@ -44,8 +44,8 @@ UNIT    := $(BUILD)/test_unit
 
 PREFIX  ?= /usr/local
 
-.PHONY: all deps deps-test deps-bench run test check bench clean install test-slurm faults \
-        fuzz test-install load soak
+.PHONY: all deps deps-test deps-bench run test check check-structure bench clean install \
+        test-slurm faults fuzz test-install load soak
 all: deps $(LIBLK) $(LIBLKIO) $(LINKAGE) $(if $(DAEMON_SRC),$(DAEMON)) $(UNIT)
 
 deps:
@@ -84,15 +84,21 @@ run: all
 	@mkdir -p var
 	$(if $(DAEMON_SRC),$(DAEMON) --db var/linkage.db --web web,$(LINKAGE) check ../shared/characters/satyr-leg.json)
 
-# The whole suite; prints one closing line "N passed, N failed".
+# The whole suite; closes with "total: N passed, N failed, N skipped" (tests/run.sh:
+# LK_SUITES selects suites, LK_SKIP skips some deliberately; any other skip fails).
 test: deps-test all
 	@BUILD=$(BUILD) tests/run.sh
 
-# Tests plus the structural checks: the core references no I/O library.
-check: test
-	@if nm -u $(LIBLK) | grep -E ' (json_|MHD_|sqlite3_|uv_)| (printf|fprintf|puts|fopen|fwrite|exit)$$' ; then \
-	    echo "check: liblk.a references I/O symbols (above)"; exit 1; fi
-	@echo "check: liblk.a is free of I/O"
+# The structural checks: the core's ban on I/O, threads and exit (tests/check/symbols.py,
+# with liblkio.a as the control it must flag) and the layer map, includes, calls and
+# cycles (tests/check/layers.py, map in tests/check/layers.txt). Both always run.
+check-structure: all
+	@rc=0; python3 tests/check/symbols.py $(LIBLK) --control $(LIBLKIO) || rc=1; \
+	    python3 tests/check/layers.py --build $(BUILD) || rc=1; exit $$rc
+
+# The structural checks, then the whole suite (make -k check runs the suite even when a
+# structural check fails).
+check: check-structure test
 
 # Jobs on a real single-node Slurm (root: installs slurm-wlm and munge, starts them).
 test-slurm: all

@@ -122,5 +122,5 @@ rc=$?; [ $rc -eq 2 ] && grep -q "does not fit on a 100.0 x 100.0 sheet" "$tmp/er
 "$L" export "$M" --format pdf -o "$tmp/x.pdf" 2>"$tmp/err"
 rc=$?; [ $rc -eq 2 ] && ok export-bad-format || bad export-bad-format "exit $rc"
 
-echo "fab: $pass passed, $fail failed"
+echo "fab: $pass passed, $fail failed, 0 skipped"
 [ "$fail" -eq 0 ]

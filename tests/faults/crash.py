@@ -754,7 +754,7 @@ def main():
     for prog in (DAEMON, CRASHD):
         if not os.access(prog, os.X_OK):
             print("crash: %s is missing (make %s)" % (prog, os.path.relpath(prog, ROOT)))
-            print("crash: 0 passed, 1 failed")
+            print("crash: 0 passed, 1 failed, 0 skipped")
             return 1
     t0 = time.time()
     tmp = tempfile.mkdtemp(prefix="lk-crash-")
@@ -841,7 +841,7 @@ def main():
         shutil.rmtree(tmp, ignore_errors=True)
     else:
         print("(work kept in %s)" % tmp)
-    print("crash: %d passed, %d failed" % (passed, failed))
+    print("crash: %d passed, %d failed, 0 skipped" % (passed, failed))
     return 1 if failed else 0
 
 

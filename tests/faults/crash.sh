@@ -18,7 +18,7 @@ if ! make --no-print-directory BUILD="$BUILD" "$BUILD/linkaged" \
     "$BUILD/linkaged-crashvfs" >"$log" 2>&1; then
     cat "$log"
     rm -f "$log"
-    echo "crash: 0 passed, 1 failed"
+    echo "crash: 0 passed, 1 failed, 0 skipped"
     exit 1
 fi
 rm -f "$log"

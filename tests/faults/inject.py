@@ -941,7 +941,7 @@ def main():
     args = ap.parse_args()
     if not os.access(DAEMON, os.X_OK):
         print("inject: %s is missing (make build-inject/linkaged-inject)" % DAEMON)
-        print("inject: 0 passed, 1 failed")
+        print("inject: 0 passed, 1 failed, 0 skipped")
         return 1
     t0 = time.time()
     tmp = tempfile.mkdtemp(prefix="lk-inject-")
@@ -1043,7 +1043,7 @@ def main():
         shutil.rmtree(tmp, ignore_errors=True)
     else:
         print("(logs kept in %s)" % tmp)
-    print("inject: %d passed, %d failed" % (passed, failed))
+    print("inject: %d passed, %d failed, 0 skipped" % (passed, failed))
     return 1 if failed else 0
 
 

@@ -13,7 +13,7 @@ if ! make --no-print-directory build-inject/linkaged-inject >"$log" 2>&1; then
     cat "$log"
     rm -f "$log"
     echo "inject: cannot build build-inject/linkaged-inject"
-    echo "inject: 0 passed, 1 failed"
+    echo "inject: 0 passed, 1 failed, 0 skipped"
     exit 1
 fi
 rm -f "$log"

@@ -251,7 +251,7 @@ def main():
         shutil.rmtree(tmp, ignore_errors=True)
     else:
         print("(logs kept in %s)" % tmp)
-    print("faults: %d passed, %d failed" % (passed, failed))
+    print("faults: %d passed, %d failed, 0 skipped" % (passed, failed))
     return 1 if failed else 0
 
 

@@ -19,19 +19,16 @@ HTTP_SRC := $(addprefix server/http/,http_server.c http_routes.c http_json.c htt
               http_auth.c http_service.c http_metrics.c http_rate.c http_static.c) \
             server/store/sha256.c
 KIT_SRC  := $(addprefix tests/fuzz/,fake_mhd.c fake_backend.c stub_handlers.c)
-HAVE_BVH := $(and $(wildcard include/lk/bvh.h),$(wildcard server/io/bvh.c))
 
 obj = $(patsubst %.c,$(BUILD)/obj/%.o,$(1))
 
 LIBLK   := $(BUILD)/liblk-fuzz.a
 HTTPOBJ := $(call obj,$(HTTP_SRC) $(KIT_SRC))
 
-HARNESSES := fuzz_assembly fuzz_http_route fuzz_http_json fuzz_http_request \
-             $(if $(HAVE_BVH),fuzz_bvh)
+HARNESSES := fuzz_assembly fuzz_http_route fuzz_http_json fuzz_http_request fuzz_bvh
 
 .PHONY: all list clean
 all: $(addprefix $(BUILD)/,$(HARNESSES))
-	@$(if $(HAVE_BVH),,echo "fuzz: include/lk/bvh.h or server/io/bvh.c missing; fuzz_bvh not built")
 
 list:
 	@echo $(HARNESSES)

@@ -151,7 +151,11 @@ def bvh_limb(text, frames, branch):
 
 
 def bvh_seeds(outdir, shared):
-    for path in sorted(glob.glob(os.path.join(shared, "data", "bvh", "*.bvh"))):
+    paths = sorted(glob.glob(os.path.join(shared, "data", "bvh", "*.bvh")))
+    if not paths:
+        sys.exit("make_corpus: no %s/data/bvh/*.bvh for the fuzz_bvh corpus (set LK_SHARED)"
+                 % shared)
+    for path in paths:
         with open(path, errors="replace") as f:
             text = f.read()
         base = os.path.basename(path)[:-4]

@@ -9,7 +9,7 @@ BUILD=${BUILD:-build}
 export BUILD
 if [ ! -x "$BUILD/linkaged" ]; then
     echo "http: $BUILD/linkaged is missing (build it with make)"
-    echo "http: 0 passed, 1 failed"
+    echo "http: 0 passed, 1 failed, 0 skipped"
     exit 1
 fi
 exec python3 tests/http/test_api.py "$@"

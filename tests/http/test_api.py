@@ -2048,17 +2048,17 @@ def main(argv):
         else:
             print("(logs kept in %s)" % TMP)
     print("(%.1fs)" % (time.time() - t0))
-    print("http: %d passed, %d failed" % (passed, failed))
+    print("http: %d passed, %d failed, 0 skipped" % (passed, failed))
     return 1 if failed else 0
 
 
 if __name__ == "__main__":
     if not os.access(DAEMON, os.X_OK):
         print("http: %s is missing" % DAEMON)
-        print("http: 0 passed, 1 failed")
+        print("http: 0 passed, 1 failed, 0 skipped")
         sys.exit(1)
     if not os.path.exists(SATYR):
         print("http: %s is missing (set LK_SHARED)" % SATYR)
-        print("http: 0 passed, 1 failed")
+        print("http: 0 passed, 1 failed, 0 skipped")
         sys.exit(1)
     sys.exit(main(sys.argv))

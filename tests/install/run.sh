@@ -43,7 +43,7 @@ check() { # check NAME COMMAND...
     if "$@" >/dev/null 2>&1; then ok "$name"; else bad "$name"; fi
 }
 finish() {
-    echo "install: $pass passed, $fail failed"
+    echo "install: $pass passed, $fail failed, 0 skipped"
     [ "$fail" -eq 0 ]
     exit
 }
@@ -73,19 +73,13 @@ fi
 schema=$(find "$PREFIX/share/linkage/migrations" -name '[0-9][0-9][0-9][0-9]*.sql' \
     -printf '%f\n' 2>/dev/null | sed -E 's/^0*([0-9]+).*/\1/' | sort -n | tail -n 1)
 WEB=$PREFIX/share/linkage/web
-have_web=
-if [ -f "$ROOT/web/index.html" ]; then
-    have_web=1
-    check "share/linkage/web/index.html installed" cmp "$ROOT/web/index.html" "$WEB/index.html"
-    leftovers=$(cd "$WEB" 2>/dev/null && ls -d node_modules test package.json \
-        package-lock.json 2>/dev/null | tr '\n' ' ')
-    if [ -z "$leftovers" ]; then
-        ok "no development files in share/linkage/web"
-    else
-        bad "no development files in share/linkage/web" "found $leftovers"
-    fi
+check "share/linkage/web/index.html installed" cmp "$ROOT/web/index.html" "$WEB/index.html"
+leftovers=$(cd "$WEB" 2>/dev/null && ls -d node_modules test package.json \
+    package-lock.json 2>/dev/null | tr '\n' ' ')
+if [ -z "$leftovers" ]; then
+    ok "no development files in share/linkage/web"
 else
-    echo "skip web/index.html is not in the repository; front end checks skipped"
+    bad "no development files in share/linkage/web" "found $leftovers"
 fi
 
 UNIT=$PREFIX/lib/systemd/system/linkaged.service
@@ -104,12 +98,12 @@ if grep -q '@[A-Z]*@' "$UNIT" "$CONF" 2>/dev/null; then
 else
     ok "no unreplaced @PLACEHOLDERS@"
 fi
-if command -v systemd-analyze >/dev/null 2>&1; then
-    if systemd-analyze verify "$UNIT" >"$TMP/verify.log" 2>&1; then
-        ok "systemd-analyze verify"
-    else
-        bad "systemd-analyze verify" "$(head -n 3 "$TMP/verify.log")"
-    fi
+if ! command -v systemd-analyze >/dev/null 2>&1; then
+    bad "systemd-analyze verify" "systemd-analyze is missing (apt-get install -y systemd)"
+elif systemd-analyze verify "$UNIT" >"$TMP/verify.log" 2>&1; then
+    ok "systemd-analyze verify"
+else
+    bad "systemd-analyze verify" "$(head -n 3 "$TMP/verify.log")"
 fi
 check "installed linkaged --self-test" "$PREFIX/bin/linkaged" --self-test
 
@@ -168,13 +162,11 @@ serve_checks() { # serve_checks LABEL
     else
         bad "$label: schema_version" "want $schema, got $(head -c 200 "$TMP/healthz.json")"
     fi
-    if [ -n "$have_web" ]; then
-        st=$(get "$port" / "$TMP/index.html")
-        if [ "$st" = 200 ] && cmp -s "$TMP/index.html" "$WEB/index.html"; then
-            ok "$label: GET / serves the installed index.html"
-        else
-            bad "$label: GET /" "status $st"
-        fi
+    st=$(get "$port" / "$TMP/index.html")
+    if [ "$st" = 200 ] && cmp -s "$TMP/index.html" "$WEB/index.html"; then
+        ok "$label: GET / serves the installed index.html"
+    else
+        bad "$label: GET /" "status $st"
     fi
 }
 

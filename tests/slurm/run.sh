@@ -17,7 +17,7 @@ T0=$(date +%s)
 
 fatal() {
     echo "slurm: $*"
-    echo "slurm: 0 passed, 1 failed"
+    echo "slurm: 0 passed, 1 failed, 0 skipped"
     exit 1
 }
 

@@ -408,7 +408,7 @@ def main(argv):
     t_all = os.environ.get("LK_SLURM_T0")
     print("(%.1fs of tests%s)" % (time.time() - t0, ", %ds with the cluster start"
                                   % (time.time() - int(t_all)) if t_all else ""))
-    print("slurm: %d passed, %d failed" % (passed, failed))
+    print("slurm: %d passed, %d failed, 0 skipped" % (passed, failed))
     return 1 if failed else 0
 
 

@@ -1,7 +1,8 @@
 /*
  * Runner for the unit tests: every TEST() in tests/unit registers itself; this runs them
  * in name order (filtered by substrings given as arguments) and prints a closing line
- * "N passed, N failed".
+ * "unit: N passed, N failed, 0 skipped" (a test cannot skip itself: it passes or fails).
+ * Filters that select no test are a failure, not an empty green run.
  */
 #include <stdlib.h>
 #include <time.h>
@@ -70,11 +71,12 @@ static int selected(const char *name, int argc, char **argv)
 int main(int argc, char **argv)
 {
     openblas_set_num_threads(1); /* parallelism is ours, above BLAS */
-    int passed = 0, failed = 0;
+    int passed = 0, failed = 0, ran = 0;
     qsort(entries, (size_t)n_entries, sizeof *entries, by_name);
     for (int i = 0; i < n_entries; i++) {
         if (!selected(entries[i].name, argc, argv))
             continue;
+        ran++;
         struct timespec t0, t1;
         clock_gettime(CLOCK_MONOTONIC, &t0);
         int rc = entries[i].fn();
@@ -87,7 +89,14 @@ int main(int argc, char **argv)
         else
             passed++;
     }
-    printf("unit: %d passed, %d failed\n", passed, failed);
+    if (!ran) {
+        fprintf(stderr, "unit: no test name contains");
+        for (int i = 1; i < argc; i++)
+            fprintf(stderr, " '%s'", argv[i]);
+        fprintf(stderr, " (%d tests registered)\n", n_entries);
+        failed++;
+    }
+    printf("unit: %d passed, %d failed, 0 skipped\n", passed, failed);
     free(entries);
     return failed ? 1 : 0;
 }

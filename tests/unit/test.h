@@ -1,8 +1,8 @@
 /*
  * A small unit-test harness: TEST(name) defines a test that registers itself before
  * main() runs, ASSERT_* macros print both sides and fail the test. The runner
- * (tests/unit/runner.c) runs every test, or those whose names contain argv[1], and
- * closes with "N passed, N failed".
+ * (tests/unit/runner.c) runs every test, or those whose names contain an argument, and
+ * closes with "unit: N passed, N failed, 0 skipped"; a filter that selects nothing fails.
  *
  * Test data paths: test_data_dir() is tests/data, test_shared_dir() the shared folder
  * (../shared from the project root, or $LK_SHARED).

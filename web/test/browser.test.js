@@ -10,7 +10,10 @@
  * from a motor click to the candidates drawn and the frame rate, and fails on any
  * browser console error that the test did not provoke on purpose.
  *
- * Skips (with the reason) when build/linkaged, playwright-core or Chromium is missing.
+ * Nothing here skips: a missing build/linkaged, Chromium or playwright-core fails the first
+ * test with the reason, and a stage after a failed one fails as "not run". The first test
+ * also checks that every route this file and web/api.js use is in the service's route
+ * table (GET /api/openapi.json), so that no stage can meet a 404 or a 501 by design.
  */
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
@@ -28,32 +31,31 @@ const outDir = path.resolve(root, 'tests/out/web');
 const CHROMIUM_ARGS = ['--headless', '--no-sandbox', '--disable-gpu', '--disable-background-networking',
     '--disable-component-update', '--disable-sync', '--no-first-run'];
 
-let skip = false;
-if (!fs.existsSync(daemonPath)) skip = `${path.relative(root, daemonPath)} is missing (build it with make)`;
-else if (!fs.existsSync(chromiumPath)) skip = `${chromiumPath} is missing (apt-get install -y chromium)`;
+/* What the tests need and do not have, as a sentence; null when all is there. */
+let missing = null;
+if (!fs.existsSync(daemonPath)) missing = `${path.relative(root, daemonPath)} is missing (build it with make)`;
+else if (!fs.existsSync(chromiumPath)) missing = `${chromiumPath} is missing (apt-get install -y chromium)`;
 let chromium = null;
-if (!skip) {
+if (!missing) {
     try {
         ({ chromium } = await import('playwright-core'));
     } catch {
-        skip = 'playwright-core is not installed (npm ci in web/)';
+        missing = 'playwright-core is not installed (npm ci in web/)';
     }
 }
-if (skip) console.log(`# browser tests skipped: ${skip}`);
 
 const state = {
     daemon: null, base: null, tmp: null, ctx: null, page: null, errors: [], allowed: [],
     email: `designer-${process.pid}-${Date.now()}@example.org`, password: 'correct horse 42',
-    token: null, designId: null, clicks: [], fps: null, failedStage: null,
+    token: null, designId: null, clicks: [], fps: null, failedStage: null, setupError: null,
 };
 
-/* Run `fn` only if no earlier stage failed (later stages build on earlier ones). */
+/* Run `fn` only if no earlier stage failed (later stages build on earlier ones); a stage
+   that cannot run fails, naming the stage it needed. */
 function stage(name, fn, timeout = 60000) {
-    test(name, { skip, timeout }, async (t) => {
-        if (state.failedStage) {
-            t.skip(`needs "${state.failedStage}"`);
-            return;
-        }
+    test(name, { timeout }, async (t) => {
+        if (state.failedStage)
+            throw new Error(`not run: needs "${state.failedStage}", which failed`);
         try {
             await fn(t);
         } catch (e) {
@@ -111,7 +113,15 @@ const design = () => editor(() => {
 });
 
 before(async () => {
-    if (skip) return;
+    if (missing) return;
+    try {
+        await setUp();
+    } catch (e) {
+        state.setupError = e;
+    }
+});
+
+async function setUp() {
     fs.mkdirSync(outDir, { recursive: true });
     for (const f of fs.readdirSync(outDir)) if (f.endsWith('.png')) fs.rmSync(path.join(outDir, f));
     state.tmp = fs.mkdtempSync(path.join(os.tmpdir(), 'lk-web-'));
@@ -133,7 +143,7 @@ before(async () => {
     });
     state.page.on('pageerror', (e) => state.errors.push(`uncaught: ${e.message}`));
     state.page.setDefaultTimeout(15000);
-});
+}
 
 after(async () => {
     if (state.ctx) await state.ctx.close().catch(() => {});
@@ -148,6 +158,43 @@ after(async () => {
         console.log(`# click to candidates drawn (satyr-leg, ms): ${state.clicks.map((c) => `${c.motor}${c.pair ? ' (pair)' : ''} ${c.drawn.toFixed(0)} [service ${c.service.toFixed(0)}, wall ${c.wall.toFixed(0)}]`).join('; ')}; worst ${Math.max(...all).toFixed(0)}`);
     }
     if (state.fps) console.log(`# lanternino animation: ${state.fps.fps.toFixed(1)} fps over ${state.fps.seconds.toFixed(1)} s, ${state.fps.drawMsPerFrame.toFixed(2)} ms drawing per frame, longest gap ${state.fps.maxGapMs.toFixed(0)} ms`);
+});
+
+/* The routes web/api.js calls, as [METHOD, path with {} for each parameter]. */
+function apiRoutes() {
+    const src = fs.readFileSync(path.join(webDir, 'api.js'), 'utf8');
+    const verbs = { get: 'GET', post: 'POST', patch: 'PATCH', del: 'DELETE' };
+    const routes = [];
+    const re = /(?:\b(get|post|patch|del)\(|request\('([A-Z]+)',\s*|new EventSource\()`\$\{BASE\}([^`?$]*(?:\$\{[^}]*\}[^`?$]*)*)/g;
+    for (const m of src.matchAll(re)) {
+        const method = m[1] ? verbs[m[1]] : m[2] || 'GET';
+        /* A ${...} after a slash is a path parameter; one elsewhere adds a query string. */
+        const p = m[3].replace(/\/\$\{[^}]*\}/g, '/{}').replace(/\$\{.*$/, '');
+        routes.push([method, `/api/v1${p}`]);
+    }
+    return routes;
+}
+
+/* The routes this file calls itself, outside the page. */
+const TEST_ROUTES = [
+    ['POST', '/api/v1/sessions'], ['POST', '/api/v1/users'], ['GET', '/api/v1/jobs'],
+    ['GET', '/api/v1/designs/{}'], ['GET', '/api/v1/designs/{}/steps'],
+    ['POST', '/api/v1/designs/{}/checkout'], ['POST', '/api/v1/projects/{}/designs'],
+    ['POST', '/api/v1/designs/{}/shape'], ['POST', '/api/v1/projects/{}/designs/bvh'],
+];
+
+stage('the daemon, Chromium and playwright-core are there, and every route used is served', async () => {
+    assert.equal(missing, null, `cannot run the browser tests: ${missing}`);
+    if (state.setupError) throw new Error(`setting up the daemon and Chromium failed: ${state.setupError.stack}`);
+    const r = await fetch(`${state.base}/api/openapi.json`);
+    assert.equal(r.status, 200);
+    const served = new Set();
+    for (const [p, ops] of Object.entries((await r.json()).paths))
+        for (const m of Object.keys(ops)) served.add(`${m.toUpperCase()} ${p.replace(/\{[^}]*\}/g, '{}')}`);
+    const used = [...apiRoutes(), ...TEST_ROUTES].map(([m, p]) => `${m} ${p}`);
+    assert.ok(apiRoutes().length >= 30, `web/api.js routes found: ${apiRoutes().length}`);
+    const absent = [...new Set(used)].filter((u) => !served.has(u));
+    assert.deepEqual(absent, [], 'routes used by the page or the test that the service does not serve');
 });
 
 stage('sign up and land on the teams page', async () => {
@@ -411,13 +458,8 @@ stage('a team mate changes the design first: conflict, reload, nothing lost', as
     assert.equal(state.allowed.length, 0, 'the 409 was seen in the console as expected');
 });
 
-stage('queue an optimization and watch its progress to the result', async (t) => {
+stage('queue an optimization and watch its progress to the result', async () => {
     const p = state.page;
-    const probe = await http('GET', '/api/v1/jobs');
-    if (probe.status === 501) {
-        t.skip('the service answers 501 for jobs: optimization is not implemented in this build');
-        return;
-    }
     await p.fill('.opt-form input[name=evals]', '1500');
     await p.fill('.opt-form input[name=seed]', '7');
     await p.click('text=Queue optimization');
@@ -496,33 +538,19 @@ stage('export the parts as SVG and STL', async () => {
     assert.ok(n > 100, `${n} triangles`);
 });
 
-stage('the jobs page lists the job', async (t) => {
+stage('the jobs page lists the job', async () => {
     const p = state.page;
     await p.click('.app-nav >> text=Jobs');
     await p.waitForSelector('h1:has-text("Jobs")');
-    const probe = await http('GET', '/api/v1/jobs');
-    if (probe.status === 501) {
-        await shot('17-jobs');
-        t.skip('jobs are not implemented in this build of the service');
-        return;
-    }
+    const jobs = await http('GET', '/api/v1/jobs');
+    assert.equal(jobs.status, 200);
+    assert.ok(jobs.json.jobs.length >= 1, `the optimization's job is listed: ${JSON.stringify(jobs.json)}`);
     await p.waitForSelector('table.jobs tbody tr');
     await shot('17-jobs');
 });
 
-/* A finishing route of the service that the route table may not list yet: skip when so. */
-async function routeMissing(t, method, p, what) {
-    const r = await http(method, p, {});
-    if (r.status === 405 || (r.status === 404 && r.json && r.json.error && r.json.error.code === 'no_route')) {
-        t.skip(`${method} ${p.replace(/\/\d+\//g, '/{id}/')} answers ${r.status}: ${what} is not wired into this build's route table yet`);
-        return true;
-    }
-    return false;
-}
-
-stage('shape the links with the tension slider: curves on the canvas, a new step', async (t) => {
+stage('shape the links with the tension slider: curves on the canvas, a new step', async () => {
     const p = state.page;
-    if (await routeMissing(t, 'POST', `/api/v1/designs/${state.designId}/shape`, 'link shaping')) return;
     await p.goto(`${state.base}/#/designs/${state.designId}`);
     await p.waitForFunction((id) => { const e = window.linkageStudio.editor; return e && String(e.id) === String(id) && e.motion && e.geometry; }, state.designId);
     const d0 = await design();
@@ -574,13 +602,10 @@ stage('depth layers: colours per layer with a legend toggle', async () => {
     assert.equal(await p.isVisible('.layer-legend'), false);
 });
 
-stage('a new design from a BVH file: chain, frames, preview', async (t) => {
+stage('a new design from a BVH file: chain, frames, preview', async () => {
     const p = state.page;
     const bvhPath = path.resolve(root, process.env.LK_SHARED || '../shared', 'data/bvh/cmu_13_26_wave_trimmed.bvh');
-    if (!fs.existsSync(bvhPath)) {
-        t.skip(`${bvhPath} is missing`);
-        return;
-    }
+    assert.ok(fs.existsSync(bvhPath), `${bvhPath} is missing (set LK_SHARED to the shared folder)`);
     const cur = await http('GET', `/api/v1/designs/${state.designId}`);
     const pid = cur.json.design.project;
     await p.goto(`${state.base}/#/projects/${pid}`);
@@ -606,7 +631,6 @@ stage('a new design from a BVH file: chain, frames, preview', async (t) => {
     assert.ok(drawn > 50, `the chain is drawn in the preview (${drawn} px)`);
     await p.locator('canvas.bvh-preview').scrollIntoViewIfNeeded();
     await shot('22-bvh-preview');
-    if (await routeMissing(t, 'POST', `/api/v1/projects/${pid}/designs/bvh`, 'the BVH upload')) return;
     await p.fill('input[name=design-name]', 'Wave from BVH');
     await p.click('text=Create design');
     await p.waitForFunction(() => { const e = window.linkageStudio.editor; return e && e.motion && e.geometry && e.model.name === 'Wave from BVH'; });
@@ -685,6 +709,8 @@ stage('readable at 1280x800 and on a large monitor', async () => {
     assert.notEqual(ring, 'none');
 });
 
-test('the browser console stayed free of errors', { skip }, () => {
+test('the browser console stayed free of errors', () => {
+    assert.equal(missing, null, `not run: ${missing}`);
+    assert.ok(state.page, 'not run: the browser did not start');
     assert.deepEqual(state.errors, []);
 });

@@ -3,7 +3,7 @@
  * kinematics, chains, errors with their line numbers as the service reports them, and
  * against the service's importer (build/linkage import-bvh) on the shared motion files:
  * the same joints, the same projected bone angles and lengths, the same fitted plane.
- * The comparisons skip when build/linkage or ../shared is missing.
+ * A missing build/linkage or ../shared fails the comparisons with the reason.
  */
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
@@ -145,7 +145,11 @@ test('the preview draws the chain, its ghosts and the end path', () => {
     assert.equal(drawBvhPreview(ctx, 300, 200, []), null);
 });
 
-const haveTools = fs.existsSync(linkage) && fs.existsSync(shared);
+/* What the comparisons need: fail, naming it, when it is not there. */
+function needTools() {
+    assert.ok(fs.existsSync(linkage), `${linkage} is missing (build it with make)`);
+    assert.ok(fs.existsSync(shared), `${shared} is missing (set LK_SHARED to the shared folder)`);
+}
 const CASES = [
     ['cmu_13_26_wave_trimmed.bvh', ['RightArm', 'RightForeArm', 'RightHand'], 133, 204],
     ['jumping_jacks.bvh', ['LeftShoulder', 'LeftElbow', 'LeftWrist'], 57, 88],
@@ -153,8 +157,8 @@ const CASES = [
 ];
 
 for (const [file, chain, a, bFrame] of CASES) {
-    test(`${file}: the same angles, lengths and plane as the service's importer`,
-        { skip: haveTools ? false : 'build/linkage or ../shared/data/bvh is missing' }, () => {
+    test(`${file}: the same angles, lengths and plane as the service's importer`, () => {
+            needTools();
             const text = fs.readFileSync(path.join(shared, file), 'utf8');
             const bvh = parseBvh(text);
             const tmp = fs.mkdtempSync(path.join(os.tmpdir(), 'lk-bvh-'));
@@ -190,7 +194,8 @@ for (const [file, chain, a, bFrame] of CASES) {
         });
 }
 
-test('every shared file parses, hierarchy only and in full', { skip: fs.existsSync(shared) ? false : '../shared is missing' }, () => {
+test('every shared file parses, hierarchy only and in full', () => {
+    needTools();
     for (const f of fs.readdirSync(shared).filter((x) => x.endsWith('.bvh'))) {
         const text = fs.readFileSync(path.join(shared, f), 'utf8');
         const h = parseBvh(text, { motion: false });

@@ -3,7 +3,7 @@
  * model's reading of "shape" and "layer" fields (model/assembly.js), drawing by layer
  * colour and in layer order (draw/links.js), hit-testing curves, and the curve the page
  * draws against the fabricated part of the service (build/linkage export --format json:
- * the capsules of a shaped part follow its curve), which skips without build/linkage.
+ * the capsules of a shaped part follow its curve), which fails without build/linkage.
  */
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
@@ -146,7 +146,8 @@ test('with layers on, parts are drawn back to front in their layer colours', () 
     assert.equal(fs0.path.filter((x) => x[0] === 'M').length, 2);
 });
 
-test('the page draws the curve the service cuts', { skip: fs.existsSync(linkage) ? false : 'build/linkage is missing' }, () => {
+test('the page draws the curve the service cuts', () => {
+    assert.ok(fs.existsSync(linkage), `${linkage} is missing (build it with make)`);
     const tmp = fs.mkdtempSync(path.join(os.tmpdir(), 'lk-shape-'));
     try {
         const out = path.join(tmp, 'parts.json');
