@@ -276,10 +276,22 @@ TEST(search_auxiliary_dyad_follows)
         ASSERT_NEAR(hypot(wj[0] - wa[0], wj[1] - wa[1]), l1, 1e-9);
         ASSERT_NEAR(hypot(wj[0] - wb[0], wj[1] - wb[1]), l2, 1e-9);
     }
-    /* A joint in line with the two points is refused. */
-    double line[2] = {0.5 * (joint[0] + joint[0]), 0};
-    lk_world_point(a.comps[thigh].state, qa, line);
-    ASSERT(lk_add_auxiliary(&a, thigh, qa, shin, qb, line, 1, &err) != 0);
+    /* A joint on an attachment point is refused (a link of zero length), and so is one
+       in line with the two points, between them or beyond them (a singular pose). */
+    double wa[2], wb[2];
+    lk_world_point(a.comps[thigh].state, qa, wa);
+    lk_world_point(a.comps[shin].state, qb, wb);
+    ASSERT_LT(1.0, hypot(wb[0] - wa[0], wb[1] - wa[1]));
+    int n_comps = a.n_comps;
+    ASSERT_EQ(lk_add_auxiliary(&a, thigh, qa, shin, qb, wa, 1, &err), LK_EINVAL);
+    ASSERT_CONTAINS(err.text, "coincides with an attachment point");
+    for (int k = 0; k < 2; k++) {
+        double t = k ? 1.75 : 0.5, line[2] = {wa[0] + t * (wb[0] - wa[0]),
+                                             wa[1] + t * (wb[1] - wa[1])};
+        ASSERT_EQ(lk_add_auxiliary(&a, thigh, qa, shin, qb, line, 1, &err), LK_EINVAL);
+        ASSERT_CONTAINS(err.text, "in line with the two attachment points");
+    }
+    ASSERT_EQ(a.n_comps, n_comps);
     lk_motion_release(&m);
     lk_assembly_release(&a);
     return 0;

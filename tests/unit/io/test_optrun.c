@@ -1,7 +1,8 @@
 /*
  * Tests of global optimization (server/core/objective.c, server/io/optrun.c): the design
- * space, the objective at an exact design, recovery of a perturbed design, independence
- * from the number of threads, and a bit-identical continuation from a checkpoint.
+ * space, the objective at an exact design, E_joint's value on a hand-computed case, its
+ * gradient and its pull on the pins, recovery of a perturbed design, independence from
+ * the number of threads, and a bit-identical continuation from a checkpoint.
  */
 #include <math.h>
 #include <stdlib.h>
@@ -88,6 +89,156 @@ TEST(optrun_design_space_and_exact_objective)
     return 0;
 }
 
+/* ---------------------------------------------------------------- E_joint */
+
+/* Index in `sp` of the u coordinate of the partner attachment on component `id` (v
+ * follows it), or -1. */
+static int partner_param(const struct lk_design_space *sp, const struct lk_assembly *a,
+                         const char *id)
+{
+    for (int i = 0; i < sp->n; i++) {
+        const struct lk_param *p = &sp->params[i];
+        const struct lk_pin *pin = &a->pins[p->pin];
+        if (p->coord == 0 && strcmp(a->comps[p->side ? pin->b : pin->a].id, id) == 0)
+            return i;
+    }
+    return -1;
+}
+
+/* Distance of the point `q` (local) from the segment of component `c`. */
+static double segment_distance(const struct lk_component *c, const double q[2])
+{
+    const double *p0 = c->segment[0], *p1 = c->segment[1];
+    double dx = p1[0] - p0[0], dy = p1[1] - p0[1];
+    double u = ((q[0] - p0[0]) * dx + (q[1] - p0[1]) * dy) / (dx * dx + dy * dy);
+    u = u < 0 ? 0 : u > 1 ? 1 : u;
+    return hypot(q[0] - p0[0] - u * dx, q[1] - p0[1] - u * dy);
+}
+
+/*
+ * The exact design with a segment on the crank too, its design space, and parameters `x`
+ * with the two partner pins moved off their segments by hand: the crank's from (1, 0) to
+ * (0.6, -0.02), 0.02 from the crank's segment (0,0)-(1,0) above its middle, and the
+ * rocker's from (2.5, 0) to (2.53, 0.04), 0.05 beyond the end of (0,0)-(2.5,0).
+ */
+static int joint_case(struct lk_assembly *a, struct lk_design_space *sp, double *x, int *ic,
+                      int *ir)
+{
+    if (exact_design(a))
+        return -1;
+    int crank = lk_assembly_find_component(a, "crank");
+    a->comps[crank].has_segment = 1;
+    a->comps[crank].segment[0][0] = a->comps[crank].segment[0][1] = 0;
+    a->comps[crank].segment[1][0] = 1.0;
+    a->comps[crank].segment[1][1] = 0;
+    if (lk_design_space_init(sp, a, a->target.characteristic_length, NULL))
+        return -1;
+    *ic = partner_param(sp, a, "crank");
+    *ir = partner_param(sp, a, "rocker");
+    if (*ic < 0 || *ir < 0 || sp->n > 16)
+        return -1;
+    lk_design_space_get(sp, a, x);
+    double L = sp->L0;
+    x[*ic] = 0.6 / L;
+    x[*ic + 1] = -0.02 / L;
+    x[*ir] = 2.53 / L;
+    x[*ir + 1] = 0.04 / L;
+    return 0;
+}
+
+/* E_joint = joint_scale * sum over partner pins of (d / L0)^2 / 2 (lk/optimize.h). */
+TEST(optrun_joint_term_value_and_gradient)
+{
+    struct lk_assembly a;
+    struct lk_design_space sp;
+    double x[16];
+    int ic, ir;
+    ASSERT_EQ(joint_case(&a, &sp, x, &ic, &ir), 0);
+    ASSERT_EQ(sp.n_joints, 2);
+    double L = sp.L0, s = 2e-4;
+    ASSERT_NEAR(L, a.target.characteristic_length, 0);
+    struct lk_objective_weights w;
+    lk_objective_defaults(&w);
+    ASSERT_NEAR(w.joint_scale, s, 0);
+    struct lk_error err;
+    struct lk_evaluator *e = lk_evaluator_new(&a, &a.target, &sp, &w, &err);
+    ASSERT(e);
+    struct lk_objective_terms t;
+    ASSERT_EQ(lk_evaluate(e, x, &t), 0);
+    double want = s * 0.5 * (0.02 * 0.02 + 0.05 * 0.05) / (L * L);
+    ASSERT_NEAR(t.joint, want, 1e-12 * want);
+    ASSERT(t.valid);
+    ASSERT_NEAR(t.total,
+                w.marker * t.marker + w.state * t.state + w.joint * t.joint +
+                    w.singular * t.singular,
+                1e-12 * t.total);
+    /* On their segments the pins cost nothing. */
+    double y[16];
+    memcpy(y, x, sizeof y);
+    y[ic + 1] = 0;
+    y[ir] = 1.7 / L;
+    y[ir + 1] = 0;
+    ASSERT_EQ(lk_evaluate(e, y, &t), 0);
+    ASSERT_NEAR(t.joint, 0, 1e-30); /* rounding in the projection */
+    /* The gradient, by central differences (exact for a quadratic up to rounding):
+       s (x - c / L) with c the nearest point of the segment, (2.5, 0) for the rocker's,
+       (0.6, 0) for the crank's. */
+    const double grad[4] = {s * 0.03 / L, s * 0.04 / L, 0, s * -0.02 / L};
+    const int at[4] = {ir, ir + 1, ic, ic + 1};
+    for (int k = 0; k < 4; k++) {
+        double h = 1e-6, fp, fm;
+        memcpy(y, x, sizeof y);
+        y[at[k]] += h;
+        ASSERT_EQ(lk_evaluate(e, y, &t), 0);
+        fp = t.joint;
+        y[at[k]] -= 2 * h;
+        ASSERT_EQ(lk_evaluate(e, y, &t), 0);
+        fm = t.joint;
+        ASSERT_NEAR((fp - fm) / (2 * h), grad[k], 1e-7 * s / L);
+    }
+    lk_evaluator_free(e);
+    lk_design_space_release(&sp);
+    lk_assembly_release(&a);
+    return 0;
+}
+
+/* Minimising E_joint alone (the other weights 0): a few generations pull both partner
+ * pins onto their segments. */
+TEST(optrun_joint_term_pulls_pins_to_segments)
+{
+    struct lk_assembly a;
+    struct lk_design_space sp;
+    double x[16];
+    int ic, ir;
+    ASSERT_EQ(joint_case(&a, &sp, x, &ic, &ir), 0);
+    lk_design_space_set(&sp, &a, x);
+    struct lk_optrun_options opt;
+    lk_optrun_defaults(&opt);
+    opt.evals = 400;
+    opt.seed = 5;
+    opt.weights.marker = opt.weights.state = opt.weights.singular = 0;
+    opt.weights.joint = 1;
+    struct lk_optrun_result r;
+    struct lk_error err;
+    ASSERT_EQ(lk_optrun(&a, NULL, &opt, &r, &err), 0);
+    double want = 2e-4 * 0.5 * (0.02 * 0.02 + 0.05 * 0.05) / (sp.L0 * sp.L0);
+    ASSERT_NEAR(r.before.joint, want, 1e-12 * want);
+    ASSERT_LT(r.after.joint, 1e-3 * r.before.joint);
+    ASSERT(r.after.valid);
+    const struct lk_pin *pc = &r.assembly.pins[sp.params[ic].pin];
+    const struct lk_pin *pr = &r.assembly.pins[sp.params[ir].pin];
+    int crank = lk_assembly_find_component(&a, "crank");
+    int rocker = lk_assembly_find_component(&a, "rocker");
+    double dc = segment_distance(&r.assembly.comps[crank], sp.params[ic].side ? pc->qb : pc->qa);
+    double dr = segment_distance(&r.assembly.comps[rocker], sp.params[ir].side ? pr->qb : pr->qa);
+    ASSERT_LT(dc, 0.03 * 0.02);
+    ASSERT_LT(dr, 0.03 * 0.05);
+    lk_optrun_result_release(&r);
+    lk_design_space_release(&sp);
+    lk_assembly_release(&a);
+    return 0;
+}
+
 static void perturb(struct lk_assembly *a)
 {
     for (int k = 0; k < a->n_pins; k++)
@@ -97,15 +248,24 @@ static void perturb(struct lk_assembly *a)
         }
 }
 
+/* The perturbed exact design in `a`, and run options of `evals` evaluations from `seed`. */
+static int perturbed_run(struct lk_assembly *a, struct lk_optrun_options *opt, long long evals,
+                         uint64_t seed)
+{
+    if (exact_design(a))
+        return -1;
+    perturb(a);
+    lk_optrun_defaults(opt);
+    opt->evals = evals;
+    opt->seed = seed;
+    return 0;
+}
+
 TEST(optrun_recovers_perturbed_design)
 {
     struct lk_assembly a;
-    ASSERT_EQ(exact_design(&a), 0);
-    perturb(&a);
     struct lk_optrun_options opt;
-    lk_optrun_defaults(&opt);
-    opt.evals = 1500;
-    opt.seed = 3;
+    ASSERT_EQ(perturbed_run(&a, &opt, 1500, 3), 0);
     struct lk_optrun_result r;
     struct lk_error err;
     ASSERT_EQ(lk_optrun(&a, NULL, &opt, &r, &err), 0);
@@ -155,12 +315,8 @@ static void keep_blob(void *ctx, const void *blob, size_t n)
 TEST(optrun_threads_and_resume_are_bit_identical)
 {
     struct lk_assembly a;
-    ASSERT_EQ(exact_design(&a), 0);
-    perturb(&a);
     struct lk_optrun_options opt;
-    lk_optrun_defaults(&opt);
-    opt.evals = 600;
-    opt.seed = 11;
+    ASSERT_EQ(perturbed_run(&a, &opt, 600, 11), 0);
     struct lk_optrun_result r1, r2, r3, r4;
     struct lk_error err;
     ASSERT_EQ(lk_optrun(&a, NULL, &opt, &r1, &err), 0);
