@@ -4,12 +4,17 @@ optimization jobs, restart it each time, and check that
 
   - PRAGMA integrity_check says ok after every restart;
   - every commit the client was told succeeded (2xx) is in the database;
+  - at least one kill landed while a job was running: after the kill, the database (which
+    the dead daemon can no longer change) shows a job in state 'running';
   - no job is lost or run twice (every job ends 'done' with exactly one result step);
   - every job's result is bit-identical to an uninterrupted run with the same seed,
     computed independently by `linkage optimize` on the job's step.
 
+The kills come at random moments, except that until one of them has found a job running,
+each waits for the database to show a job past its first generation.
+
 Usage: kill9.py [--kills N] [--jobs J] [--evals E] [--seed S]; prints
-"faults: N passed, N failed". Deterministic for a seed except for the kill moments'
+"faults: N passed, N failed, 0 skipped". Deterministic for a seed except for the kill moments'
 interaction with the OS scheduler.
 """
 import argparse
@@ -78,6 +83,29 @@ def call(d, method, path, body=None, token=None, timeout=30):
             return r.status, json.loads(r.read() or b"{}")
     except urllib.error.HTTPError as e:
         return e.code, json.loads(e.read() or b"{}")
+
+
+# Jobs the daemon was running, with the evaluations of their last checkpoint.
+RUNNING_SQL = ("SELECT id, json_extract(progress, '$.evaluations') FROM jobs "
+               "WHERE state = 'running' ORDER BY id")
+
+
+def wait_for_running_job(db, timeout):
+    """Return once the database shows a job running past its first generation (or after
+    `timeout` seconds, or when no job is left queued or running)."""
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        try:
+            con = sqlite3.connect("file:%s?mode=ro" % db, uri=True, timeout=5)
+            running = [e for _, e in con.execute(RUNNING_SQL).fetchall() if e]
+            left = con.execute("SELECT count(*) FROM jobs WHERE state IN "
+                               "('queued', 'running')").fetchone()[0]
+            con.close()
+            if running or not left:
+                return
+        except sqlite3.Error:
+            pass
+        time.sleep(0.02)
 
 
 def main():
@@ -166,23 +194,23 @@ def main():
 
     th = threading.Thread(target=committer, daemon=True)
     th.start()
-    during_jobs = 0  # kills that landed while a job was queued or running
+    hits = []  # (kill, job, evaluations) for each kill that found a job running
     for k in range(args.kills):
-        time.sleep(rnd.uniform(0.2, 1.5))
-        try:
-            con = sqlite3.connect("file:%s?mode=ro" % d.db, uri=True, timeout=5)
-            during_jobs += con.execute("SELECT count(*) > 0 FROM jobs WHERE state IN "
-                                       "('queued', 'running')").fetchone()[0]
-            con.close()
-        except sqlite3.Error:
-            pass
+        if hits:
+            time.sleep(rnd.uniform(0.2, 1.5))
+        else:
+            # Until one has, a kill waits for a job that has run a generation.
+            wait_for_running_job(d.db, 60)
         d.kill9()
+        # The daemon is dead: what the database says now is what the kill interrupted.
         try:
             con = sqlite3.connect(d.db)
             res = con.execute("PRAGMA integrity_check").fetchone()[0]
+            running = con.execute(RUNNING_SQL).fetchall()
             con.close()
         except sqlite3.Error as e:
-            res = str(e)
+            res, running = str(e), []
+        hits += [(k + 1, j, e or 0) for j, e in running]
         if res == "ok":
             ok("integrity after kill %d" % (k + 1))
         else:
@@ -190,7 +218,13 @@ def main():
         d.start()
     stop.set()
     th.join(timeout=30)
-    print("     %d kills, %d of them with jobs queued or running" % (args.kills, during_jobs))
+    landed = sorted({h[0] for h in hits})
+    what = ", ".join("kill %d: job %s at %s evaluations" % h for h in hits)
+    if landed:
+        ok("%d of %d kills landed while a job was running (%s)" % (len(landed), args.kills, what))
+    else:
+        bad("a kill while a job runs", "none of %d kills found a job in state running in the "
+            "database" % args.kills)
     # Every acknowledged commit is there.
     _, r = call(d, "GET", "/api/v1/designs/%s/steps" % cd["id"], token=token)
     have = {int(s["id"]) for s in r["steps"]}
