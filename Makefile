@@ -32,7 +32,7 @@ IO_SRC     := $(wildcard server/io/*.c)
 CLI_SRC    := $(wildcard server/cli/*.c)
 DAEMON_SRC := $(wildcard server/main.c server/http/*.c server/store/*.c server/jobs/*.c)
 UNIT_SRC   := $(wildcard tests/unit/*.c tests/unit/*/*.c)
-BENCH_SRC  := $(wildcard bench/*.c)
+BENCH_SRC  := $(wildcard bench/*.c) tests/unit/core/cmaes_functions.c
 
 obj = $(patsubst %.c,$(BUILD)/obj/%.o,$(1))
 

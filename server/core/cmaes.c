@@ -15,7 +15,9 @@
  * k of B is the k-th eigenvector b_k, d[k] the square root of its eigenvalue, so a step
  * is y = sum_k d[k] z[k] b_k and C^-1/2 y = sum_k z[k] b_k. The two products that cost
  * lambda n^2 (sampling, Y = Z diag(d) B, and the rank-mu update of C) are one
- * cblas_dgemm each; dsyevd, the only O(n^3) step, runs every eigen_gap generations.
+ * cblas_dgemm each; dsyevd, the only O(n^3) step, runs once more than eigen_gap
+ * evaluations have passed since it last ran (every generation up to about 90 dimensions
+ * at the default population, every few generations above).
  */
 #include <cblas.h>
 #include <lapacke.h>
@@ -853,8 +855,11 @@ int lk_cmaes_tell(struct lk_cmaes *c, const double *fitness)
         wrap_mean(c);
     c->pending = 0;
 
+    /* Lazy eigendecomposition (Hansen's tutorial): once the evaluations since the last
+       one, lambda per generation of this run, exceed eigen_gap = lambda / ((c1 + cmu)
+       n 10), itself a number of evaluations. */
     int bad_cov = 0;
-    if ((double)(c->gen_run - c->gen_eigen) >= c->eigen_gap)
+    if ((double)(c->gen_run - c->gen_eigen) * c->lambda > c->eigen_gap)
         bad_cov = update_eigen(c);
 
     c->hbest[c->hist_head] = fbest;

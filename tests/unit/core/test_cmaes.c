@@ -1,270 +1,77 @@
 /*
  * Tests of the CMA-ES optimizer (server/core/cmaes.c): evaluation counts on sphere,
- * Rosenbrock and a rotated ellipsoid against the reference CMA-ES measured on this
- * machine (median over 10 seeds within 15%), determinism and reentrancy, save/load
- * continuation (bit-identical populations, also between ask and tell and across IPOP
- * restarts), rejection of corrupted and truncated blobs, bounds, stop reasons, IPOP and
- * parameter checks. Seeds are fixed; tolerances are stated where used.
+ * Rosenbrock and a rotated ellipsoid against an independent CMA-ES (python3-cmaes, the
+ * figures of cmaes_reference.h, measured by cmaes_reference.py: median over 10 seeds
+ * within 15%), determinism and reentrancy, save/load continuation (bit-identical
+ * populations, also between ask and tell and across IPOP restarts), rejection of
+ * corrupted and truncated blobs, bounds, stop reasons, IPOP and parameter checks. Seeds
+ * are fixed; tolerances are stated where used. The problems are cmaes_functions.c's.
  */
 #include <stdint.h>
 #include <stdlib.h>
 
 #include "../test.h"
+#include "cmaes_functions.h"
 #include "lk/cmaes.h"
 #include "lk/err.h"
 
-#define MAXN 40
+#define MAXN CMAES_FN_MAXN
 
-/* ================================================================================== */
-/* Objectives                                                                         */
-/* ================================================================================== */
-
-struct objective {
-    int n;
-    double shift[MAXN]; /* sphere_shift optimum */
-    double rot[MAXN * MAXN];
-    double scale[MAXN];
-};
-
-typedef double (*objective_fn)(const struct objective *o, const double *x);
-
-static double sphere(const struct objective *o, const double *x)
-{
-    double s = 0.0;
-    for (int i = 0; i < o->n; i++)
-        s += x[i] * x[i];
-    return s;
-}
-
-static double sphere_shift(const struct objective *o, const double *x)
-{
-    double s = 0.0;
-    for (int i = 0; i < o->n; i++)
-        s += (x[i] - o->shift[i]) * (x[i] - o->shift[i]);
-    return s;
-}
-
-static double rosenbrock(const struct objective *o, const double *x)
-{
-    double s = 0.0;
-    for (int i = 0; i + 1 < o->n; i++) {
-        double a = x[i + 1] - x[i] * x[i], b = 1.0 - x[i];
-        s += 100.0 * a * a + b * b;
-    }
-    return s;
-}
-
-/* f(x) = sum 1e6^((i-1)/(n-1)) y_i^2, y = R x. */
-static double ellipsoid(const struct objective *o, const double *x)
-{
-    double s = 0.0;
-    for (int i = 0; i < o->n; i++) {
-        const double *r = o->rot + (size_t)i * o->n;
-        double y = 0.0;
-        for (int j = 0; j < o->n; j++)
-            y += r[j] * x[j];
-        s += o->scale[i] * y * y;
-    }
-    return s;
-}
-
-static double constant(const struct objective *o, const double *x)
+static double constant(const struct cmaes_problem *o, const double *x)
 {
     (void)o;
     (void)x;
     return 1.0;
 }
 
-static uint64_t test_rng(uint64_t *s)
-{
-    uint64_t z = (*s += 0x9e3779b97f4a7c15ULL);
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
-    return z ^ (z >> 31);
-}
-
-static double test_normal(uint64_t *s)
-{
-    double u = ((double)(test_rng(s) >> 11) + 0.5) * 0x1p-53;
-    double v = (double)(test_rng(s) >> 11) * 0x1p-53;
-    return sqrt(-2.0 * log(u)) * cos(6.283185307179586 * v);
-}
-
-/* A random rotation from a fixed seed: Gram-Schmidt on a Gaussian matrix. */
-static void objective_setup(struct objective *o, int n)
-{
-    memset(o, 0, sizeof *o);
-    o->n = n;
-    uint64_t s = 20240611;
-    for (int i = 0; i < n * n; i++)
-        o->rot[i] = test_normal(&s);
-    for (int i = 0; i < n; i++) {
-        double *r = o->rot + (size_t)i * n;
-        for (int k = 0; k < i; k++) {
-            const double *q = o->rot + (size_t)k * n;
-            double d = 0.0;
-            for (int j = 0; j < n; j++)
-                d += r[j] * q[j];
-            for (int j = 0; j < n; j++)
-                r[j] -= d * q[j];
-        }
-        double len = 0.0;
-        for (int j = 0; j < n; j++)
-            len += r[j] * r[j];
-        len = sqrt(len);
-        for (int j = 0; j < n; j++)
-            r[j] /= len;
-        o->scale[i] = n > 1 ? pow(1e6, (double)i / (n - 1)) : 1.0;
-    }
-}
-
-static void params_setup(struct lk_cmaes_params *p, int n, const double *x0,
-                         uint64_t seed)
-{
-    memset(p, 0, sizeof *p);
-    p->dim = n;
-    p->x0 = x0;
-    p->sigma0 = 0.5;
-    p->seed = seed;
-}
-
-/* One generation: ask, evaluate, tell. Returns the tell() code (or ask()'s). */
-static int generation(struct lk_cmaes *c, objective_fn fn, const struct objective *o,
-                      double *pop, double *fit)
-{
-    int rc = lk_cmaes_ask(c, pop);
-    if (rc)
-        return rc;
-    int lam = lk_cmaes_lambda(c), n = lk_cmaes_dim(c);
-    for (int k = 0; k < lam; k++)
-        fit[k] = fn(o, pop + (size_t)k * n);
-    return lk_cmaes_tell(c, fit);
-}
-
-/* Run until a stop; returns the reason, -1 on an API failure. */
-static int run(struct lk_cmaes *c, objective_fn fn, const struct objective *o)
-{
-    int cap = lk_cmaes_max_lambda(c), n = lk_cmaes_dim(c);
-    double *pop = malloc(sizeof *pop * (size_t)cap * n), *fit = malloc(sizeof *fit * cap);
-    int why = -1;
-    if (pop && fit) {
-        while (!lk_cmaes_stop(c))
-            if (generation(c, fn, o, pop, fit))
-                break;
-        why = lk_cmaes_stop(c) ? lk_cmaes_stop(c) : -1;
-    }
-    free(pop);
-    free(fit);
-    return why;
-}
-
-static int by_value(const void *a, const void *b)
-{
-    double x = *(const double *)a, y = *(const double *)b;
-    return (x > y) - (x < y);
-}
-
-/*
- * Median evaluations to reach f < 1e-10 over `seeds` seeds (default population,
- * sigma0 = 0.5, x0 = x0v everywhere, IPOP restarts allowed in case of a local minimum).
- * Returns -1 if a run ended otherwise than at the target.
- */
-static double median_evals(objective_fn fn, int n, double x0v, int seeds)
-{
-    struct objective o;
-    double x0[MAXN], evals[16];
-    objective_setup(&o, n);
-    for (int i = 0; i < n; i++)
-        x0[i] = x0v;
-    for (int s = 0; s < seeds; s++) {
-        struct lk_cmaes c;
-        struct lk_cmaes_params p;
-        params_setup(&p, n, x0, 1000 + (uint64_t)s);
-        p.flags = LK_CMAES_FTARGET;
-        p.ftarget = 1e-10;
-        p.ipop_restarts = 9;
-        if (lk_cmaes_init(&c, &p))
-            return -1;
-        int why = run(&c, fn, &o);
-        evals[s] = (double)lk_cmaes_evaluations(&c);
-        double best = lk_cmaes_best_f(&c);
-        lk_cmaes_release(&c);
-        if (why != LK_CMAES_TARGET || !(best <= 1e-10)) {
-            fprintf(stderr, "  seed %d stopped with %s, f %g\n", s,
-                    lk_cmaes_stop_name(why), best);
-            return -1;
-        }
-    }
-    qsort(evals, (size_t)seeds, sizeof evals[0], by_value);
-    return seeds % 2 ? evals[seeds / 2] : 0.5 * (evals[seeds / 2 - 1] + evals[seeds / 2]);
-}
-
-/* Median within 15% of the reference figure. */
-#define ASSERT_EVALS(fn, n, x0v, ref)                                                    \
-    do {                                                                                 \
-        double med_ = median_evals(fn, n, x0v, 10);                                      \
-        printf("  %s %d-D: median %.0f evaluations, reference %d, ratio %.3f\n", #fn, n, \
-               med_, ref, med_ / (ref));                                                 \
-        ASSERT(med_ > 0);                                                                \
-        ASSERT_NEAR(med_ / (ref), 1.0, 0.15);                                            \
-    } while (0)
-
 /* ================================================================================== */
 /* Performance against the reference                                                  */
 /* ================================================================================== */
 
-TEST(cmaes_sphere_10)
+/* For every dimension of `name` in cmaes_reference.h: the median evaluations to f < 1e-10
+ * over 10 seeds within 15% of the reference's. */
+static int evals_match_reference(const char *name)
 {
-    ASSERT_EVALS(sphere, 10, 0.5, 1570);
+    int cases = 0;
+    for (int i = 0; i < cmaes_n_cases; i++) {
+        const struct cmaes_case *k = &cmaes_cases[i];
+        if (strcmp(k->name, name) != 0)
+            continue;
+        struct cmaes_problem o;
+        double evals[10];
+        cmaes_problem_setup(&o, k->n);
+        for (int s = 0; s < 10; s++) {
+            int why;
+            double best;
+            evals[s] = cmaes_fn_evals_to_target(k->fn, &o, k->x0, 1000 + (uint64_t)s, &why,
+                                                &best);
+            if (evals[s] < 0)
+                TEST_FAIL("%s %d-D, seed %d: stopped with %s, f %g", name, k->n, s,
+                          lk_cmaes_stop_name(why), best);
+        }
+        double med = cmaes_fn_median(evals, 10);
+        printf("  %s %d-D: median %.0f evaluations, reference %d, ratio %.3f\n", name, k->n,
+               med, k->reference, med / k->reference);
+        ASSERT_NEAR(med / k->reference, 1.0, 0.15);
+        cases++;
+    }
+    ASSERT_EQ(cases, 3); /* 10, 20 and 40 dimensions */
     return 0;
 }
 
-TEST(cmaes_sphere_20)
+TEST(cmaes_sphere_evaluations)
 {
-    ASSERT_EVALS(sphere, 20, 0.5, 2920);
-    return 0;
+    return evals_match_reference("sphere");
 }
 
-TEST(cmaes_sphere_40)
+TEST(cmaes_rosenbrock_evaluations)
 {
-    ASSERT_EVALS(sphere, 40, 0.5, 5510);
-    return 0;
+    return evals_match_reference("rosenbrock");
 }
 
-TEST(cmaes_rosenbrock_10)
+TEST(cmaes_ellipsoid_evaluations)
 {
-    ASSERT_EVALS(rosenbrock, 10, 0.0, 5110);
-    return 0;
-}
-
-TEST(cmaes_rosenbrock_20)
-{
-    ASSERT_EVALS(rosenbrock, 20, 0.0, 16700);
-    return 0;
-}
-
-TEST(cmaes_rosenbrock_40)
-{
-    ASSERT_EVALS(rosenbrock, 40, 0.0, 61400);
-    return 0;
-}
-
-TEST(cmaes_ellipsoid_10)
-{
-    ASSERT_EVALS(ellipsoid, 10, 0.5, 4270);
-    return 0;
-}
-
-TEST(cmaes_ellipsoid_20)
-{
-    ASSERT_EVALS(ellipsoid, 20, 0.5, 13200);
-    return 0;
-}
-
-TEST(cmaes_ellipsoid_40)
-{
-    ASSERT_EVALS(ellipsoid, 40, 0.5, 48700);
-    return 0;
+    return evals_match_reference("ellipsoid");
 }
 
 /* ================================================================================== */
@@ -274,14 +81,14 @@ TEST(cmaes_ellipsoid_40)
 /* Two objects with one seed, run interleaved with a third: identical sequences. */
 TEST(cmaes_deterministic)
 {
-    struct objective o;
+    struct cmaes_problem o;
     struct lk_cmaes a, b, other;
     struct lk_cmaes_params p;
     double x0[8], pa[8 * 16], pb[8 * 16], po[8 * 16], fa[16], fb[16];
-    objective_setup(&o, 8);
+    cmaes_problem_setup(&o, 8);
     for (int i = 0; i < 8; i++)
         x0[i] = 0.3 * i - 1.0;
-    params_setup(&p, 8, x0, 42);
+    cmaes_fn_params(&p, 8, x0, 42);
     ASSERT_EQ(lk_cmaes_init(&a, &p), 0);
     ASSERT_EQ(lk_cmaes_init(&b, &p), 0);
     p.seed = 43;
@@ -295,20 +102,21 @@ TEST(cmaes_deterministic)
         differ |= memcmp(pa, po, sizeof(double) * 8 * lam) != 0;
         /* evaluate b's population in reverse order, as another thread might */
         for (int k = lam - 1; k >= 0; k--)
-            fb[k] = ellipsoid(&o, pb + 8 * k);
+            fb[k] = cmaes_fn_ellipsoid(&o, pb + 8 * k);
         for (int k = 0; k < lam; k++)
-            fa[k] = ellipsoid(&o, pa + 8 * k);
+            fa[k] = cmaes_fn_ellipsoid(&o, pa + 8 * k);
         ASSERT_EQ(lk_cmaes_tell(&a, fa), 0);
         ASSERT_EQ(lk_cmaes_tell(&b, fb), 0);
         for (int k = 0; k < lam; k++)
-            fa[k] = rosenbrock(&o, po + 8 * k);
+            fa[k] = cmaes_fn_rosenbrock(&o, po + 8 * k);
         ASSERT_EQ(lk_cmaes_tell(&other, fa), 0);
     }
     ASSERT(differ);
     ASSERT(lk_cmaes_best_f(&a) == lk_cmaes_best_f(&b));
     ASSERT(lk_cmaes_sigma(&a) == lk_cmaes_sigma(&b));
     ASSERT(memcmp(lk_cmaes_best_x(&a), lk_cmaes_best_x(&b), sizeof x0) == 0);
-    ASSERT_LT(lk_cmaes_best_f(&a), 1e-3);
+    /* and it optimizes: 200 generations take the ellipsoid down by more than 1e-6 */
+    ASSERT_LT(lk_cmaes_best_f(&a), 1e-6 * cmaes_fn_ellipsoid(&o, x0));
     lk_cmaes_release(&a);
     lk_cmaes_release(&b);
     lk_cmaes_release(&other);
@@ -324,7 +132,7 @@ static int roundtrip(const struct lk_cmaes *from, struct lk_cmaes *to, int n)
     struct lk_cmaes_params p;
     for (int i = 0; i < n; i++)
         x0[i] = 0.25;
-    params_setup(&p, n, x0, 999);
+    cmaes_fn_params(&p, n, x0, 999);
     p.lambda = 5;
     int rc = buf ? lk_cmaes_save(from, buf, size) : LK_ENOMEM;
     if (rc == 0)
@@ -336,8 +144,8 @@ static int roundtrip(const struct lk_cmaes *from, struct lk_cmaes *to, int n)
 }
 
 /* Compare next `gens` populations of `a` (continuing) and `b` (restored) bitwise. */
-static int same_future(struct lk_cmaes *a, struct lk_cmaes *b, objective_fn fn,
-                       const struct objective *o, int gens)
+static int same_future(struct lk_cmaes *a, struct lk_cmaes *b, cmaes_fn fn,
+                       const struct cmaes_problem *o, int gens)
 {
     int n = lk_cmaes_dim(a), cap = lk_cmaes_max_lambda(a);
     double *pa = calloc((size_t)cap * n, sizeof *pa),
@@ -363,23 +171,23 @@ static int same_future(struct lk_cmaes *a, struct lk_cmaes *b, objective_fn fn,
 
 TEST(cmaes_save_load_after_tell)
 {
-    struct objective o;
+    struct cmaes_problem o;
     struct lk_cmaes a, b;
     struct lk_cmaes_params p;
     double x0[12], pop[12 * 32], fit[32];
-    objective_setup(&o, 12);
+    cmaes_problem_setup(&o, 12);
     for (int i = 0; i < 12; i++)
         x0[i] = 0.5;
-    params_setup(&p, 12, x0, 7);
+    cmaes_fn_params(&p, 12, x0, 7);
     ASSERT_EQ(lk_cmaes_init(&a, &p), 0);
     for (int g = 0; g < 37; g++)
-        ASSERT_EQ(generation(&a, ellipsoid, &o, pop, fit), 0);
+        ASSERT_EQ(cmaes_fn_generation(&a, cmaes_fn_ellipsoid, &o, pop, fit), 0);
     ASSERT_EQ(roundtrip(&a, &b, 12), 0);
     ASSERT_EQ(lk_cmaes_generation(&b), 37);
     ASSERT_EQ(lk_cmaes_lambda(&b), lk_cmaes_lambda(&a));
     ASSERT(lk_cmaes_best_f(&a) == lk_cmaes_best_f(&b));
     /* 60 generations span several lazy eigendecompositions */
-    ASSERT(same_future(&a, &b, ellipsoid, &o, 60));
+    ASSERT(same_future(&a, &b, cmaes_fn_ellipsoid, &o, 60));
     lk_cmaes_release(&a);
     lk_cmaes_release(&b);
     return 0;
@@ -387,18 +195,18 @@ TEST(cmaes_save_load_after_tell)
 
 TEST(cmaes_save_load_between_ask_and_tell)
 {
-    struct objective o;
+    struct cmaes_problem o;
     struct lk_cmaes a, b;
     struct lk_cmaes_params p;
     double x0[6], pa[6 * 32], pb[6 * 32], fit[32];
-    objective_setup(&o, 6);
+    cmaes_problem_setup(&o, 6);
     for (int i = 0; i < 6; i++)
         x0[i] = 0.0;
-    params_setup(&p, 6, x0, 11);
+    cmaes_fn_params(&p, 6, x0, 11);
     p.lambda = 9; /* odd lambda * dim: a spare normal deviate is pending in the RNG */
     ASSERT_EQ(lk_cmaes_init(&a, &p), 0);
     for (int g = 0; g < 23; g++)
-        ASSERT_EQ(generation(&a, rosenbrock, &o, pa, fit), 0);
+        ASSERT_EQ(cmaes_fn_generation(&a, cmaes_fn_rosenbrock, &o, pa, fit), 0);
     ASSERT_EQ(lk_cmaes_ask(&a, pa), 0);
     ASSERT_EQ(roundtrip(&a, &b, 6), 0);
     ASSERT_EQ(lk_cmaes_ask(&b, pb), 0);
@@ -406,10 +214,10 @@ TEST(cmaes_save_load_between_ask_and_tell)
     ASSERT_EQ(lk_cmaes_ask(&a, pa), 0); /* asking again repeats the population */
     ASSERT(memcmp(pa, pb, sizeof(double) * 6 * 9) == 0);
     for (int k = 0; k < 9; k++)
-        fit[k] = rosenbrock(&o, pa + 6 * k);
+        fit[k] = cmaes_fn_rosenbrock(&o, pa + 6 * k);
     ASSERT_EQ(lk_cmaes_tell(&a, fit), 0);
     ASSERT_EQ(lk_cmaes_tell(&b, fit), 0);
-    ASSERT(same_future(&a, &b, rosenbrock, &o, 40));
+    ASSERT(same_future(&a, &b, cmaes_fn_rosenbrock, &o, 40));
     lk_cmaes_release(&a);
     lk_cmaes_release(&b);
     return 0;
@@ -421,18 +229,18 @@ TEST(cmaes_save_load_between_ask_and_tell)
  */
 TEST(cmaes_save_load_every_generation)
 {
-    struct objective o;
+    struct cmaes_problem o;
     struct lk_cmaes a, b;
     struct lk_cmaes_params p;
     double x0[5], lo[5], hi[5];
-    objective_setup(&o, 5);
+    cmaes_problem_setup(&o, 5);
     for (int i = 0; i < 5; i++) {
         x0[i] = 0.5;
         lo[i] = -1.0;
         hi[i] = 1.0;
         o.shift[i] = i < 2 ? 2.0 : 0.1 * i; /* two coordinates end on the bound */
     }
-    params_setup(&p, 5, x0, 5);
+    cmaes_fn_params(&p, 5, x0, 5);
     p.lower = lo;
     p.upper = hi;
     p.tolx = 1e-6;
@@ -460,7 +268,7 @@ TEST(cmaes_save_load_every_generation)
         ASSERT_EQ(lk_cmaes_lambda(&b), lam);
         ASSERT(memcmp(pa, pb, sizeof *pa * 5 * lam) == 0);
         for (int k = 0; k < lam; k++)
-            fit[k] = sphere_shift(&o, pa + 5 * k);
+            fit[k] = cmaes_fn_sphere_shift(&o, pa + 5 * k);
         ASSERT_EQ(lk_cmaes_tell(&a, fit), 0);
         ASSERT_EQ(lk_cmaes_tell(&b, fit), 0);
         gens++;
@@ -496,15 +304,15 @@ static void reseal(unsigned char *p, size_t n)
 
 TEST(cmaes_blob_rejects_corruption)
 {
-    struct objective o;
+    struct cmaes_problem o;
     struct lk_cmaes a, b;
     struct lk_cmaes_params p;
     double x0[3] = {1.0, 2.0, 3.0}, pop[3 * 16], ref[3 * 16], fit[16];
-    objective_setup(&o, 3);
-    params_setup(&p, 3, x0, 3);
+    cmaes_problem_setup(&o, 3);
+    cmaes_fn_params(&p, 3, x0, 3);
     ASSERT_EQ(lk_cmaes_init(&a, &p), 0);
     for (int g = 0; g < 15; g++)
-        ASSERT_EQ(generation(&a, sphere, &o, pop, fit), 0);
+        ASSERT_EQ(cmaes_fn_generation(&a, cmaes_fn_sphere, &o, pop, fit), 0);
     size_t size = lk_cmaes_state_size(&a);
     unsigned char *blob = malloc(size + 1), *bad = malloc(size + 1);
     ASSERT(blob && bad);
@@ -549,14 +357,14 @@ TEST(cmaes_blob_rejects_corruption)
     /* a blob of another dimension */
     struct lk_cmaes d4;
     double x4[4] = {0};
-    params_setup(&p, 4, x4, 3);
+    cmaes_fn_params(&p, 4, x4, 3);
     ASSERT_EQ(lk_cmaes_init(&d4, &p), 0);
     ASSERT_EQ(lk_cmaes_load(&d4, blob, size), LK_EINVAL);
     lk_cmaes_release(&d4);
 
     /* failed loads left `b` alone: it still matches a fresh object of seed 77 */
     struct lk_cmaes fresh;
-    params_setup(&p, 3, x0, 77);
+    cmaes_fn_params(&p, 3, x0, 77);
     ASSERT_EQ(lk_cmaes_init(&fresh, &p), 0);
     lk_cmaes_release(&b);
     ASSERT_EQ(lk_cmaes_init(&b, &p), 0);
@@ -570,7 +378,7 @@ TEST(cmaes_blob_rejects_corruption)
     ASSERT(memcmp(pop, ref, sizeof(double) * 3 * lk_cmaes_lambda(&b)) == 0);
     /* and the intact blob loads */
     ASSERT_EQ(lk_cmaes_load(&b, blob, size), 0);
-    ASSERT(same_future(&a, &b, sphere, &o, 10));
+    ASSERT(same_future(&a, &b, cmaes_fn_sphere, &o, 10));
     free(blob);
     free(bad);
     lk_cmaes_release(&a);
@@ -584,7 +392,7 @@ TEST(cmaes_blob_rejects_corruption)
 /* ================================================================================== */
 
 /* Run a shifted sphere in a box; every candidate must lie within it. */
-static int bounded_run(struct lk_cmaes *c, const struct objective *o, const double *lo,
+static int bounded_run(struct lk_cmaes *c, const struct cmaes_problem *o, const double *lo,
                        const double *hi, int *outside)
 {
     int n = lk_cmaes_dim(c);
@@ -599,7 +407,7 @@ static int bounded_run(struct lk_cmaes *c, const struct objective *o, const doub
                 double v = pop[k * n + i];
                 *outside += (lo && v < lo[i]) || (hi && v > hi[i]) || !isfinite(v);
             }
-            fit[k] = sphere_shift(o, pop + (size_t)k * n);
+            fit[k] = cmaes_fn_sphere_shift(o, pop + (size_t)k * n);
         }
         if (lk_cmaes_tell(c, fit))
             return -1;
@@ -609,11 +417,11 @@ static int bounded_run(struct lk_cmaes *c, const struct objective *o, const doub
 
 TEST(cmaes_bounds_box)
 {
-    struct objective o;
+    struct cmaes_problem o;
     struct lk_cmaes c;
     struct lk_cmaes_params p;
     double x0[8], lo[8], hi[8], fopt = 0.0;
-    objective_setup(&o, 8);
+    cmaes_problem_setup(&o, 8);
     for (int i = 0; i < 8; i++) {
         lo[i] = -1.0 - i;
         hi[i] = 0.5 + 0.25 * i;
@@ -622,7 +430,7 @@ TEST(cmaes_bounds_box)
         double proj = fmin(fmax(o.shift[i], lo[i]), hi[i]);
         fopt += (proj - o.shift[i]) * (proj - o.shift[i]);
     }
-    params_setup(&p, 8, x0, 21);
+    cmaes_fn_params(&p, 8, x0, 21);
     p.sigma0 = 2.0;
     p.lower = lo;
     p.upper = hi;
@@ -648,18 +456,18 @@ TEST(cmaes_bounds_box)
 /* Lower bounds only (upper +inf), the optimum on them; plus x0 on a bound. */
 TEST(cmaes_bounds_one_sided)
 {
-    struct objective o;
+    struct cmaes_problem o;
     struct lk_cmaes c;
     struct lk_cmaes_params p;
     double x0[4] = {3.0, 2.0, 1.0, 1.0}, lo[4] = {1.0, 1.0, -5.0, 1.0};
     double hi[4] = {HUGE_VAL, HUGE_VAL, HUGE_VAL, HUGE_VAL};
-    objective_setup(&o, 4);
+    cmaes_problem_setup(&o, 4);
     o.shift[0] = -3.0;
     o.shift[1] = 0.0;
     o.shift[2] = 2.0;
     o.shift[3] = 4.0;
     double fopt = 16.0 + 1.0;
-    params_setup(&p, 4, x0, 8);
+    cmaes_fn_params(&p, 4, x0, 8);
     p.lower = lo;
     p.flags = LK_CMAES_FTARGET;
     p.ftarget = fopt + 1e-10;
@@ -682,13 +490,13 @@ TEST(cmaes_bounds_one_sided)
 /* Stopping, IPOP, API                                                                */
 /* ================================================================================== */
 
-static int stop_run(int n, objective_fn fn, struct lk_cmaes_params *p, struct lk_cmaes *c)
+static int stop_run(int n, cmaes_fn fn, struct lk_cmaes_params *p, struct lk_cmaes *c)
 {
-    struct objective o;
-    objective_setup(&o, n);
+    struct cmaes_problem o;
+    cmaes_problem_setup(&o, n);
     if (lk_cmaes_init(c, p))
         return -1;
-    return run(c, fn, &o);
+    return cmaes_fn_run(c, fn, &o);
 }
 
 TEST(cmaes_stop_maxevals)
@@ -696,9 +504,9 @@ TEST(cmaes_stop_maxevals)
     struct lk_cmaes c;
     struct lk_cmaes_params p;
     double x0[10] = {0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5};
-    params_setup(&p, 10, x0, 1);
+    cmaes_fn_params(&p, 10, x0, 1);
     p.max_evals = 505;
-    ASSERT_EQ(stop_run(10, rosenbrock, &p, &c), LK_CMAES_MAXEVALS);
+    ASSERT_EQ(stop_run(10, cmaes_fn_rosenbrock, &p, &c), LK_CMAES_MAXEVALS);
     ASSERT_EQ(lk_cmaes_lambda(&c), 10);
     ASSERT_EQ(lk_cmaes_evaluations(&c), 510); /* whole generations: first >= 505 */
     ASSERT_EQ(lk_cmaes_generation(&c), 51);
@@ -714,10 +522,10 @@ TEST(cmaes_stop_tolx)
     struct lk_cmaes c;
     struct lk_cmaes_params p;
     double x0[6] = {1, 1, 1, 1, 1, 1};
-    params_setup(&p, 6, x0, 2);
+    cmaes_fn_params(&p, 6, x0, 2);
     p.tolx = 1e-7;
     p.tolfun = -1.0; /* off */
-    ASSERT_EQ(stop_run(6, sphere, &p, &c), LK_CMAES_TOLX);
+    ASSERT_EQ(stop_run(6, cmaes_fn_sphere, &p, &c), LK_CMAES_TOLX);
     double m[6];
     lk_cmaes_mean(&c, m);
     for (int i = 0; i < 6; i++)
@@ -733,10 +541,10 @@ TEST(cmaes_stop_target)
     struct lk_cmaes c;
     struct lk_cmaes_params p;
     double x0[6] = {1, 1, 1, 1, 1, 1};
-    params_setup(&p, 6, x0, 3);
+    cmaes_fn_params(&p, 6, x0, 3);
     p.flags = LK_CMAES_FTARGET;
     p.ftarget = 1e-4;
-    ASSERT_EQ(stop_run(6, sphere, &p, &c), LK_CMAES_TARGET);
+    ASSERT_EQ(stop_run(6, cmaes_fn_sphere, &p, &c), LK_CMAES_TARGET);
     ASSERT(lk_cmaes_best_f(&c) <= 1e-4);
     ASSERT_LT(1e-7, lk_cmaes_best_f(&c)); /* stopped in the generation it got there */
     lk_cmaes_release(&c);
@@ -748,7 +556,7 @@ TEST(cmaes_stop_tolfun)
     struct lk_cmaes c;
     struct lk_cmaes_params p;
     double x0[5] = {0};
-    params_setup(&p, 5, x0, 4);
+    cmaes_fn_params(&p, 5, x0, 4);
     ASSERT_EQ(stop_run(5, constant, &p, &c), LK_CMAES_TOLFUN);
     /* the history must be full: 10 + ceil(30 n / lambda) generations */
     ASSERT_EQ(lk_cmaes_generation(&c), 10 + (30 * 5 + 7) / 8);
@@ -757,7 +565,7 @@ TEST(cmaes_stop_tolfun)
 }
 
 /* Condition 1e20: the covariance matrix hits the 1e14 limit. */
-static double ill(const struct objective *o, const double *x)
+static double ill(const struct cmaes_problem *o, const double *x)
 {
     double s = 0.0;
     for (int i = 0; i < o->n; i++)
@@ -770,7 +578,7 @@ TEST(cmaes_stop_condition)
     struct lk_cmaes c;
     struct lk_cmaes_params p;
     double x0[4] = {1, 1, 1, 1};
-    params_setup(&p, 4, x0, 5);
+    cmaes_fn_params(&p, 4, x0, 5);
     p.tolx = -1.0;
     p.tolfun = -1.0;
     ASSERT_EQ(stop_run(4, ill, &p, &c), LK_CMAES_CONDITION);
@@ -780,12 +588,12 @@ TEST(cmaes_stop_condition)
 
 TEST(cmaes_ipop_doubles_lambda)
 {
-    struct objective o;
+    struct cmaes_problem o;
     struct lk_cmaes c;
     struct lk_cmaes_params p;
     double x0[10] = {0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5};
-    objective_setup(&o, 10);
-    params_setup(&p, 10, x0, 6);
+    cmaes_problem_setup(&o, 10);
+    cmaes_fn_params(&p, 10, x0, 6);
     p.tolx = 1e-3;
     p.ipop_restarts = 3;
     ASSERT_EQ(lk_cmaes_init(&c, &p), 0);
@@ -803,7 +611,7 @@ TEST(cmaes_ipop_doubles_lambda)
         ASSERT_EQ(lk_cmaes_ask(&c, pop), 0);
         ASSERT(pop[10 * lam] == -12345.0);
         for (int k = 0; k < lam; k++)
-            fit[k] = sphere(&o, pop + 10 * k);
+            fit[k] = cmaes_fn_sphere(&o, pop + 10 * k);
         ASSERT_EQ(lk_cmaes_tell(&c, fit), 0);
     }
     ASSERT_EQ(lk_cmaes_stop(&c), LK_CMAES_TOLX);
@@ -817,9 +625,9 @@ TEST(cmaes_ipop_doubles_lambda)
 }
 
 /* NaN values rank last; the run still converges around them. */
-static double half_nan(const struct objective *o, const double *x)
+static double half_nan(const struct cmaes_problem *o, const double *x)
 {
-    return x[0] > 0.8 ? NAN : sphere(o, x);
+    return x[0] > 0.8 ? NAN : cmaes_fn_sphere(o, x);
 }
 
 TEST(cmaes_nan_fitness)
@@ -827,7 +635,7 @@ TEST(cmaes_nan_fitness)
     struct lk_cmaes c;
     struct lk_cmaes_params p;
     double x0[5] = {1, 1, 1, 1, 1};
-    params_setup(&p, 5, x0, 9);
+    cmaes_fn_params(&p, 5, x0, 9);
     p.flags = LK_CMAES_FTARGET;
     p.ftarget = 1e-8;
     p.max_evals = 20000;
@@ -842,7 +650,7 @@ TEST(cmaes_api_errors)
     struct lk_cmaes c;
     struct lk_cmaes_params p;
     double x0[3] = {0, 0, 0}, lo[3] = {-1, -1, -1}, hi[3] = {1, 1, -1}, pop[64], fit[16];
-    params_setup(&p, 3, x0, 1);
+    cmaes_fn_params(&p, 3, x0, 1);
     ASSERT_EQ(lk_cmaes_init(NULL, &p), LK_EINVAL);
     ASSERT_EQ(lk_cmaes_init(&c, NULL), LK_EINVAL);
     p.dim = 0;
