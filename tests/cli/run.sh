@@ -110,14 +110,39 @@ expect cand-unknown-comp 2 "$L" candidates "$SATYR" --motor foot-joint --a thigh
     grep -q "\-\-b: unknown component 'toe'" "$tmp/err" && ok cand-unknown-comp ||
     bad cand-unknown-comp "$(cat "$tmp/err")"
 
-# Same seed, same candidates, whatever the threads.
+# Same seed, same candidates, whatever the threads; and the document is consistent with
+# itself: the best --count of its minima, valid ones first, ranked by marker error.
 "$L" candidates "$SATYR" --motor thigh-joint --seed 7 --threads 1 -o "$tmp/c1.json" 2>/dev/null
 "$L" candidates "$SATYR" --motor thigh-joint --seed 7 --threads 2 -o "$tmp/c2.json" 2>/dev/null
-v=$(python3 -c "
-import json
-a, b = (json.load(open('$tmp/c%d.json' % i)) for i in (1, 2))
-for d in (a, b): d.pop('elapsed_ms')
-print(a == b and len(a['candidates']) == 6 and all(c['valid'] for c in a['candidates']))")
+v=$(python3 - "$tmp/c1.json" "$tmp/c2.json" "$SATYR" <<'PY'
+import json, sys
+a, b = (json.load(open(f)) for f in sys.argv[1:3])
+ids = {c["id"] for c in json.load(open(sys.argv[3]))["components"]}
+for d in (a, b):
+    d.pop("elapsed_ms")
+c = a["candidates"]
+valid = [x for x in c if x["valid"]]
+checks = {
+    "threads 1 and 2 identical": a == b,
+    "format": a["format"] == "linkage-candidates" and a["motor"] == "thigh-joint",
+    "pairs >= 1, valid <= minima": a["pairs"] >= 1 and 0 <= a["valid"] <= a["minima"],
+    "kept min(6, minima)": len(c) == min(6, a["minima"]) and len(c) >= 1,
+    "valid first, min(6, valid) of them": c[:len(valid)] == valid and
+        len(valid) == min(6, a["valid"]),
+    "ranked by marker_rms": all(p["marker_rms"] <= q["marker_rms"]
+                                for p, q in zip(valid, valid[1:])),
+    "each one of the motor, two known components":
+        all(x["motor"] == "thigh-joint" and x["a"] in ids and x["b"] in ids and
+            x["a"] != x["b"] and x["length"] > 0 for x in c),
+    "valid ones measured": all(0 <= x["marker_rms"] <= x["marker_max"] and
+                               x["sigma_min_min"] > 0 and x["assembly"]["format"] ==
+                               "linkage-assembly" for x in valid),
+    "at least one valid": len(valid) >= 1,
+}
+bad = [k for k, v in checks.items() if not v]
+print("True" if not bad else "failed: " + "; ".join(bad))
+PY
+)
 [ "$v" = True ] && ok cand-threads || bad cand-threads "$v"
 
 # Commit candidates until one motor is left, as a designer would.
