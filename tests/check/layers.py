@@ -33,6 +33,7 @@ import subprocess
 import sys
 
 sys.dont_write_bytecode = True  # nothing of the check lands in the tree
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from report import Report  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))

@@ -12,11 +12,13 @@ the object that references it, then "symbols: N passed, N failed, 0 skipped"; ex
 any. --control names a library that does I/O (liblkio.a): the ban must flag it, so that a
 broken ban (nm's format changed, say) cannot pass in silence.
 """
+import os
 import re
 import subprocess
 import sys
 
 sys.dont_write_bytecode = True  # nothing of the check lands in the tree
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from report import Report  # noqa: E402
 
 # Library prefixes: JSON, HTTP, SQL, event loop, HTTP client, password hashing, crypto.

@@ -28,7 +28,7 @@ Usage: crash.py [--iterations N] [--seed S] [--parallel P] [--no-self-check] [--
 [--verbose] [--keep]; N defaults to LK_CRASH_ITERATIONS or 1000, P to 2 (iterations run
 at once). --lie N runs N more iterations with the lying VFS (random fates) and reports
 how many were caught. Prints a line per 100 iterations, the counts, and closes with
-"crash: N passed, N failed". Deterministic for a seed, except where the daemon's threads
+"crash: N passed, N failed, 0 skipped". Deterministic for a seed, except where the daemon's threads
 and clock come in: its own checkpoint thread, once a second, and the refresh of the
 session's last use, once a minute, add writes that move the crash point.
 """
@@ -46,14 +46,10 @@ import subprocess
 import sys
 import tempfile
 import time
-from listening import listening_line
+from faultkit import BUILD, ROOT, SATYR, Report, listening_line
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-BUILD = os.environ.get("BUILD", "build")
 DAEMON = os.path.join(ROOT, BUILD, "linkaged")
 CRASHD = os.path.join(ROOT, BUILD, "linkaged-crashvfs")
-SHARED = os.environ.get("LK_SHARED") or os.path.join(ROOT, "..", "shared")
-SATYR = os.path.join(SHARED, "characters", "satyr-leg.json")
 CRASH_EXIT = 86
 NOT_BEFORE = "2099-01-01T00:00:00Z"  # queued jobs never run: no optimizer CPU
 ROLES = ["owner", "editor", "viewer"]
@@ -451,11 +447,17 @@ def apply_in_flight(m, op, o):
         fresh = [x for x in o[part] if x not in m[part]]
         return fresh[0] if len(fresh) == 1 else None
 
-    if k == "create_project":
-        p = new("projects")
-        if p is None:
+    # Operations that add one object whose id only the observed state can tell.
+    adds = {"create_project": ("projects", lambda: a["name"]),
+            "enqueue": ("jobs", lambda: [a["design"], a["step"], "queued", a["evals"],
+                                         a["seed"]]),
+            "create_token": ("tokens", lambda: a["name"])}
+    if k in adds:
+        part, value = adds[k]
+        x = new(part)
+        if x is None:
             return None
-        m["projects"][p] = a["name"]
+        m[part][x] = value()
     elif k == "create_design":
         d = new("designs")
         if d is None:
@@ -485,16 +487,6 @@ def apply_in_flight(m, op, o):
     elif k == "checkout":
         rec = m["designs"][a["design"]]
         rec["step"], rec["version"] = a["step"], rec["version"] + 1
-    elif k == "enqueue":
-        j = new("jobs")
-        if j is None:
-            return None
-        m["jobs"][j] = [a["design"], a["step"], "queued", a["evals"], a["seed"]]
-    elif k == "create_token":
-        t = new("tokens")
-        if t is None:
-            return None
-        m["tokens"][t] = a["name"]
     elif k == "cancel":
         m["jobs"][a["job"]][2] = "cancelled"
     else:  # the answered effect needs nothing from an answer
@@ -762,7 +754,7 @@ def main():
     per_op = calibrate(tmp, base, model, args.seed)
     print("crash: %d iterations, seed %d; a write causes %.1f file writes and syncs"
           % (args.iterations, args.seed, per_op), flush=True)
-    passed = failed = 0
+    report = Report("crash")
 
     if not args.no_self_check:
         # The lying VFS: nothing the scenario wrote survives the crash, which lands late
@@ -775,13 +767,10 @@ def main():
             if res["acked"]:
                 break
         if res["error"] and res["acked"]:
-            passed += 1
-            print("ok   self-check: with xSync a no-op the test fails (%s)"
-                  % res["error"][:100], flush=True)
+            report.ok("self-check: with xSync a no-op the test fails (%s)" % res["error"][:100])
         else:
-            failed += 1
-            print("FAIL self-check: a VFS that loses synced writes went unnoticed "
-                  "(%d writes acknowledged)" % res["acked"], flush=True)
+            report.bad("self-check", "a VFS that loses synced writes went unnoticed "
+                       "(%d writes acknowledged)" % res["acked"])
 
     if args.lie:
         caught = losing = 0
@@ -813,13 +802,12 @@ def main():
             for k in vfs:
                 vfs[k] += int(res["report"].get(k, 0))
             if res["error"]:
-                failed += 1
                 failures.append(res)
-                print("FAIL iteration %d (crash at event %s, %s): %s\n     (kept in %s)"
-                      % (res["i"], res["report"].get("event", "-"), res["kind"],
-                         res["error"], res["work"]), flush=True)
+                report.bad("iteration %d (crash at event %s, %s)"
+                           % (res["i"], res["report"].get("event", "-"), res["kind"]),
+                           "%s\n     (kept in %s)" % (res["error"], res["work"]))
             else:
-                passed += 1
+                report.passed += 1
             if args.verbose:
                 rep = res["report"]
                 print("  %d: %s at event %s of %s, %d acknowledged; pending %s, applied %s,"
@@ -837,12 +825,7 @@ def main():
                                  if k != "none"),
               kinds.get("none", 0), acked, verified, vfs["pending"], vfs["applied"],
               vfs["reordered"], vfs["torn"], vfs["dropped"], time.time() - t0))
-    if not failures and not args.keep:
-        shutil.rmtree(tmp, ignore_errors=True)
-    else:
-        print("(work kept in %s)" % tmp)
-    print("crash: %d passed, %d failed, 0 skipped" % (passed, failed))
-    return 1 if failed else 0
+    return report.finish(tmp, args.keep or bool(failures))
 
 
 if __name__ == "__main__":

@@ -53,7 +53,7 @@ smallest cost (tests/faults/inject.c), or the sweep would spend its time hashing
 Usage: inject.py [--only SUBSTRING ...] [--kinds alloc,io,full] [--modes once,from]
 [--exhaustive N] [--exhaustive-from N] [--samples N] [--seed S] [--keep] [--count].
 LK_INJECT_TRACE=1 makes the daemon print the stack of every failing call to its stderr
-(kept with --keep). Closes with "inject: N passed, N failed"; one check passes or fails
+(kept with --keep). Closes with "inject: N passed, N failed, 0 skipped"; one check passes or fails
 per sample, kind and mode, plus the leak check, the route coverage and the clean
 shutdown.
 """
@@ -63,23 +63,18 @@ import hashlib
 import http.client
 import json
 import os
+import pathlib
 import random
 import re
-import shutil
-import signal
-import socket
 import sqlite3
 import subprocess
 import sys
 import tempfile
 import time
-from listening import listening_line
+from faultkit import ROOT, SATYR, SHARED, Report, listening_line, terminate
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 BUILD = os.environ.get("INJECT_BUILD", "build-inject")
 DAEMON = os.path.join(ROOT, BUILD, "linkaged-inject")
-SHARED = os.environ.get("LK_SHARED") or os.path.join(ROOT, "..", "shared")
-SATYR = os.path.join(SHARED, "characters", "satyr-leg.json")
 BVH = os.path.join(SHARED, "data", "bvh", "jumping_jacks.bvh")
 CHARACTER = os.path.join(ROOT, "web", "examples", "dragon.character.json")
 PASSWORD = "inject password"
@@ -123,33 +118,32 @@ class Daemon:
         return self.proc is not None and self.proc.poll() is None
 
     def stop(self):
-        self.proc.send_signal(signal.SIGTERM)
-        try:
-            rc = self.proc.wait(timeout=120)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            rc = self.proc.wait()
-        self.proc.stdout.close()
+        rc = terminate(self.proc, 120)
         self.errf.close()
         self.proc = None
         return rc
 
     def stderr(self):
-        with open(self.log, errors="replace") as f:
-            return f.read()
+        return pathlib.Path(self.log).read_text(errors="replace")
+
+
+def json_body(headers, body):
+    """The parsed body of a JSON answer, else None."""
+    if not (headers.get("content-type", "").startswith("application/json") and body):
+        return None
+    try:
+        return json.loads(body)
+    except ValueError:
+        return None
 
 
 class Resp:
+    """An answer: status, headers (lower-case names), body, its JSON, and the fault
+    counters the inject build reports."""
+
     def __init__(self, status, headers, body):
-        self.status = status
-        self.headers = headers
-        self.body = body
-        self.json = None
-        if headers.get("content-type", "").startswith("application/json") and body:
-            try:
-                self.json = json.loads(body)
-            except ValueError:
-                pass
+        self.status, self.headers, self.body = status, headers, body
+        self.json = json_body(headers, body)
         self.calls = int(headers.get("x-lk-fault-calls", "-1"))
         self.injected = int(headers.get("x-lk-fault-injected", "0"))
 
@@ -519,26 +513,21 @@ class Sample:
     each time: versions re-read, objects to delete made); `prepare(w)` sets up what it
     needs and `restore(w)` undoes a success, both fault-free; `probe(w)` returns state
     that a failed write must leave as it was. `ids`: compare with the ids of new objects
-    masked. `kind`: "json" or "metrics".
+    masked. `kind`: "json" or "metrics". `mask`: members whose value may differ
+    (alternating writes). `nsamples`: instead of --samples. The class attributes are the
+    defaults of the keyword options.
     """
+    write = ids = rate_limited = False
+    prepare = restore = probe = limit = nsamples = None
+    kind = "json"
+    mask = frozenset()
 
-    def __init__(self, name, method, pattern, build, write=False, prepare=None,
-                 restore=None, probe=None, ids=False, kind="json", limit=None,
-                 rate_limited=False, mask=(), nsamples=None):
-        self.name = name
-        self.method = method
-        self.pattern = pattern
-        self.build = build
-        self.write = write
-        self.prepare = prepare
-        self.restore = restore
-        self.probe = probe
-        self.ids = ids
-        self.kind = kind
-        self.limit = limit
-        self.rate_limited = rate_limited
-        self.mask = set(mask)  # members whose value may differ (alternating writes)
-        self.nsamples = nsamples  # instead of --samples
+    def __init__(self, name, method, pattern, build, **options):
+        unknown = [k for k in options if not hasattr(Sample, k) or k.startswith("_")]
+        if unknown:
+            raise TypeError("Sample: unknown options %s" % unknown)
+        vars(self).update(options, name=name, method=method, pattern=pattern, build=build)
+        self.mask = set(self.mask)
 
 
 def samples(w):
@@ -945,17 +934,8 @@ def main():
         return 1
     t0 = time.time()
     tmp = tempfile.mkdtemp(prefix="lk-inject-")
-    passed = failed = 0
-
-    def ok(name):
-        nonlocal passed
-        passed += 1
-        print("ok   " + name, flush=True)
-
-    def bad(name, why):
-        nonlocal failed
-        failed += 1
-        print("FAIL %s: %s" % (name, why), flush=True)
+    report = Report("inject")
+    ok, bad = report.ok, report.bad
 
     # LeakSanitizer works here: a deliberate leak is reported at exit.
     os.makedirs(os.path.join(tmp, "leak"))
@@ -1039,12 +1019,7 @@ def main():
                 bad("exit", "status %d; %s" % (rc, "\n".join(reports[:10]) or log[-2000:]))
         else:
             bad("exit", "the daemon died: %s" % d.stderr()[-4000:])
-    if failed == 0 and not args.keep:
-        shutil.rmtree(tmp, ignore_errors=True)
-    else:
-        print("(logs kept in %s)" % tmp)
-    print("inject: %d passed, %d failed, 0 skipped" % (passed, failed))
-    return 1 if failed else 0
+    return report.finish(tmp, args.keep)
 
 
 if __name__ == "__main__":

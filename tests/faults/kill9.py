@@ -21,7 +21,6 @@ import argparse
 import json
 import os
 import random
-import shutil
 import signal
 import sqlite3
 import subprocess
@@ -31,14 +30,10 @@ import threading
 import time
 import urllib.error
 import urllib.request
-from listening import listening_line
+from faultkit import BUILD, ROOT, SATYR, Report, listening_line, terminate
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-BUILD = os.environ.get("BUILD", "build")
 DAEMON = os.path.join(ROOT, BUILD, "linkaged")
 LINKAGE = os.path.join(ROOT, BUILD, "linkage")
-SHARED = os.environ.get("LK_SHARED") or os.path.join(ROOT, "..", "shared")
-SATYR = os.path.join(SHARED, "characters", "satyr-leg.json")
 
 
 class Daemon:
@@ -66,9 +61,7 @@ class Daemon:
 
     def stop(self):
         if self.proc:
-            self.proc.send_signal(signal.SIGTERM)
-            self.proc.wait(timeout=30)
-            self.proc.stdout.close()
+            terminate(self.proc, 30)
             self.proc = None
 
 
@@ -118,17 +111,8 @@ def main():
     rnd = random.Random(args.seed)
     tmp = tempfile.mkdtemp(prefix="lk-faults-")
     d = Daemon(tmp)
-    passed = failed = 0
-
-    def ok(name):
-        nonlocal passed
-        passed += 1
-        print("ok   " + name, flush=True)
-
-    def bad(name, why):
-        nonlocal failed
-        failed += 1
-        print("FAIL %s: %s" % (name, why), flush=True)
+    report = Report("faults")
+    ok, bad = report.ok, report.bad
 
     d.start()
     _, r = call(d, "POST", "/api/v1/users", {"email": "f@example.com", "password": "faults pass",
@@ -281,12 +265,7 @@ def main():
     if same == len(done) and done:
         ok("%d results bit-identical to uninterrupted runs" % same)
     d.stop()
-    if failed == 0:
-        shutil.rmtree(tmp, ignore_errors=True)
-    else:
-        print("(logs kept in %s)" % tmp)
-    print("faults: %d passed, %d failed, 0 skipped" % (passed, failed))
-    return 1 if failed else 0
+    return report.finish(tmp)
 
 
 if __name__ == "__main__":

@@ -170,19 +170,27 @@ serve_checks() { # serve_checks LABEL
     fi
 }
 
+# installed TAG LABEL [FLAGS...]: start the installed daemon with FLAGS, run serve_checks
+# (and for the flags, that the database is under --db), then SIGTERM must exit 0.
+installed() {
+    local tag=$1 label=$2
+    shift 2
+    if start "$tag" "$@"; then
+        ok "$label: the installed daemon prints 'listening on' (port $port)"
+        serve_checks "$label"
+        [ "$tag" = flags ] && check "database created under --db" test -f "$TMP/db/linkage.db"
+        stop
+        if [ "$rc" = 0 ]; then ok "$label: SIGTERM: exit code 0"; else bad "$label: SIGTERM" "exit $rc"; fi
+    else
+        bad "$label: the installed daemon prints 'listening on'" "$(tail -n 5 "$TMP/stderr.log")"
+        [ -n "$pid" ] && kill -KILL "$pid" 2>/dev/null
+        pid=
+    fi
+}
+
 echo "== the installed daemon"
-if start flags --port 0 --db "$TMP/db/linkage.db" --web "$WEB" \
-    --migrations "$PREFIX/share/linkage/migrations"; then
-    ok "installed daemon prints 'listening on' (port $port)"
-    serve_checks "flags"
-    check "database created under --db" test -f "$TMP/db/linkage.db"
-    stop
-    if [ "$rc" = 0 ]; then ok "SIGTERM: exit code 0"; else bad "SIGTERM" "exit $rc"; fi
-else
-    bad "installed daemon prints 'listening on'" "$(tail -n 5 "$TMP/stderr.log")"
-    [ -n "$pid" ] && kill -KILL "$pid" 2>/dev/null
-    pid=
-fi
+installed flags flags --port 0 --db "$TMP/db/linkage.db" --web "$WEB" \
+    --migrations "$PREFIX/share/linkage/migrations"
 
 echo "== the installed daemon from the sample configuration"
 # The sample's variables as systemd's EnvironmentFile would set them, with a free port
@@ -199,16 +207,7 @@ if (
     . "$CONF"
     set +a
     export LINKAGED_PORT=0 LINKAGED_BIND=127.0.0.1 LINKAGED_DB=$TMP/db2/linkage.db
-    if start conf; then
-        ok "daemon from the sample configuration prints 'listening on' (port $port)"
-        serve_checks "sample configuration"
-        stop
-        if [ "$rc" = 0 ]; then ok "SIGTERM: exit code 0"; else bad "SIGTERM" "exit $rc"; fi
-    else
-        bad "daemon from the sample configuration" "$(tail -n 5 "$TMP/stderr.log")"
-        [ -n "$pid" ] && kill -KILL "$pid" 2>/dev/null
-        pid=
-    fi
+    installed conf "sample configuration"
     unset LINKAGED_PORT LINKAGED_BIND LINKAGED_DB LINKAGED_WEB LINKAGED_MIGRATIONS
 else
     bad "sample configuration is a shell-readable environment file"

@@ -106,6 +106,17 @@ async function http(method, p, body) {
 }
 
 const editor = (fn, arg) => state.page.evaluate(fn, arg);
+/* Pixels of the canvas `sel` whose channels (r, g, b, a) all lie within [lo, hi]. */
+const countPixels = (sel, lo, hi) => editor(([s, l, h]) => {
+    const c = document.querySelector(s);
+    const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+    let n = 0;
+    for (let i = 0; i < d.length; i += 4)
+        n += [0, 1, 2, 3].every((k) => d[i + k] >= l[k] && d[i + k] <= h[k]);
+    return n;
+}, [sel, lo, hi]);
+/* The bounds of countPixels() for a colour [r, g, b] within +-tol, any alpha. */
+const around = (rgb, tol) => [[...rgb.map((v) => v - tol), 0], [...rgb.map((v) => v + tol), 255]];
 const design = () => editor(() => {
     const e = window.linkageStudio.editor;
     return e && e.design ? { version: e.design.version, step: e.design.step,
@@ -349,13 +360,7 @@ stage('replace every motor through the canvas and the gallery', async () => {
         await p.waitForFunction(() => window.linkageStudio.editor.hoverCandidate !== null);
         await p.waitForTimeout(100);
         await shot(`07-overlay-${round}-${motor}`);
-        const overlayPx = await editor(() => {
-            const c = document.querySelector('canvas.design-canvas');
-            const d2 = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
-            let n = 0;
-            for (let i = 0; i < d2.length; i += 4) if (d2[i] > 170 && d2[i + 1] < 80 && d2[i + 2] > 170) n++;
-            return n;
-        });
+        const overlayPx = await countPixels('canvas.design-canvas', [171, 0, 171, 0], [255, 79, 255, 255]);
         assert.ok(overlayPx > 50, `the hovered candidate is overlaid in the candidate colour (${overlayPx} px)`);
         const v0 = d.version;
         await card.click();
@@ -496,13 +501,7 @@ stage('add an auxiliary link: pick two points, see the dyad, commit', async () =
     await p.waitForFunction(() => { const a = window.linkageStudio.editor.aux; return a && a.plan; });
     await p.waitForTimeout(100);
     await shot('15-auxiliary-preview');
-    const purple = await editor(() => {
-        const c = document.querySelector('canvas.design-canvas');
-        const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
-        let n = 0;
-        for (let i = 0; i < d.length; i += 4) if (Math.abs(d[i] - 0x7e) < 12 && Math.abs(d[i + 1] - 0x22) < 12 && Math.abs(d[i + 2] - 0xce) < 12) n++;
-        return n;
-    });
+    const purple = await countPixels('canvas.design-canvas', ...around([0x7e, 0x22, 0xce], 11));
     assert.ok(purple > 30, `the dyad is drawn (${purple} px)`);
     const d0 = await design();
     await p.click('text=Add auxiliary link');
@@ -588,13 +587,7 @@ stage('depth layers: colours per layer with a legend toggle', async () => {
     assert.equal(await p.getAttribute('button.layer-toggle', 'aria-pressed'), 'true');
     await p.waitForTimeout(100);
     /* Layer 3's colour (foot, link-2) is on the canvas. */
-    const px = await editor(() => {
-        const c = document.querySelector('canvas.design-canvas');
-        const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
-        let n = 0;
-        for (let i = 0; i < d.length; i += 4) if (Math.abs(d[i] - 0xbe) < 10 && Math.abs(d[i + 1] - 0x18) < 10 && Math.abs(d[i + 2] - 0x5d) < 10) n++;
-        return n;
-    });
+    const px = await countPixels('canvas.design-canvas', ...around([0xbe, 0x18, 0x5d], 9));
     assert.ok(px > 30, `layer 3 drawn in its colour (${px} px)`);
     await shot('21-layers');
     await p.keyboard.press('l');
@@ -621,13 +614,7 @@ stage('a new design from a BVH file: chain, frames, preview', async () => {
     await p.fill('input[name=frame-last]', '204');
     await p.dispatchEvent('input[name=frame-last]', 'change');
     await p.waitForFunction(() => /frames 133–204/.test(document.querySelector('.bvh-box').textContent));
-    const drawn = await editor(() => {
-        const c = document.querySelector('canvas.bvh-preview');
-        const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
-        let n = 0;
-        for (let i = 0; i < d.length; i += 4) if (Math.abs(d[i] - 0x25) < 12 && Math.abs(d[i + 1] - 0x63) < 12 && Math.abs(d[i + 2] - 0xeb) < 12) n++;
-        return n;
-    });
+    const drawn = await countPixels('canvas.bvh-preview', ...around([0x25, 0x63, 0xeb], 11));
     assert.ok(drawn > 50, `the chain is drawn in the preview (${drawn} px)`);
     await p.locator('canvas.bvh-preview').scrollIntoViewIfNeeded();
     await shot('22-bvh-preview');
@@ -653,13 +640,7 @@ stage('a multi-plane character in 3D: the Dragon orbits and animates', async () 
     await p.mouse.move(box.x + box.width / 2 + 120, box.y + box.height / 2 + 40, { steps: 5 });
     await p.mouse.up();
     /* Something is drawn: non-background pixels in the links' colours. */
-    const coloured = await p.evaluate(() => {
-        const c = document.querySelector('canvas.stage3d');
-        const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
-        let n = 0;
-        for (let i = 0; i < d.length; i += 4) if (d[i + 3] > 0 && d[i + 2] > 150 && d[i] < 100) n++;
-        return n;
-    });
+    const coloured = await countPixels('canvas.stage3d', [0, 0, 151, 1], [99, 255, 255, 255]);
     assert.ok(coloured > 200, `drawn link pixels: ${coloured}`);
     await shot('20-character-3d');
 });

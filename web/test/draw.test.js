@@ -10,31 +10,7 @@ import { colors } from '../draw/style.js';
 import { parseAssembly, restPose, sceneGeometry } from '../model/assembly.js';
 import { createView, fit, toScreen } from '../geom/view.js';
 import { motionBounds, poseAt, lowPoints } from '../model/motion.js';
-import { example, near, nearPoint, readJson } from './helpers.js';
-
-/* A fake 2D context recording arcs with the fill colour in force when filled. */
-function recorder() {
-    const log = { arcs: [], fills: [], strokes: [], lines: [], texts: [] };
-    let state = { fillStyle: '#000', strokeStyle: '#000', lineWidth: 1, globalAlpha: 1 };
-    const stack = [];
-    let path = [];
-    const ctx = {
-        get fillStyle() { return state.fillStyle; }, set fillStyle(v) { state.fillStyle = v; },
-        get strokeStyle() { return state.strokeStyle; }, set strokeStyle(v) { state.strokeStyle = v; },
-        get lineWidth() { return state.lineWidth; }, set lineWidth(v) { state.lineWidth = v; },
-        get globalAlpha() { return state.globalAlpha; }, set globalAlpha(v) { state.globalAlpha = v; },
-        lineCap: 'butt', lineJoin: 'miter', font: '', textAlign: 'left', textBaseline: 'alphabetic',
-        save() { stack.push({ ...state }); }, restore() { state = stack.pop(); },
-        beginPath() { path = []; }, closePath() {},
-        moveTo(x, y) { path.push(['M', x, y]); }, lineTo(x, y) { path.push(['L', x, y]); },
-        arc(x, y, r) { path.push(['A', x, y, r]); },
-        fill() { log.fills.push({ color: state.fillStyle, path: [...path] }); for (const p of path) if (p[0] === 'A') log.arcs.push({ x: p[1], y: p[2], r: p[3], color: state.fillStyle }); },
-        stroke() { log.strokes.push({ color: state.strokeStyle, width: state.lineWidth, path: [...path] }); },
-        fillRect() {}, setLineDash() {}, fillText(t, x, y) { log.texts.push({ t, x, y }); },
-        setTransform() {}, clearRect() {},
-    };
-    return { ctx, log };
-}
+import { example, near, nearPoint, readJson, recorder } from './helpers.js';
 
 test('every joint motor of satyr-leg is a red dot at its pin on screen', () => {
     const m = parseAssembly(example('satyr-leg'));

@@ -24,3 +24,28 @@ export function readJson(rel) {
 export function example(name) {
     return readJson(`../examples/${name}.json`);
 }
+
+/* A fake 2D context for the drawing tests: `log` records fills (and the arcs in them, with
+ * the fill colour in force), strokes with their colour, width and path, and texts. */
+export function recorder() {
+    const log = { arcs: [], fills: [], strokes: [], lines: [], texts: [] };
+    let state = { fillStyle: '#000', strokeStyle: '#000', lineWidth: 1, globalAlpha: 1 };
+    const stack = [];
+    let path = [];
+    const ctx = {
+        get fillStyle() { return state.fillStyle; }, set fillStyle(v) { state.fillStyle = v; },
+        get strokeStyle() { return state.strokeStyle; }, set strokeStyle(v) { state.strokeStyle = v; },
+        get lineWidth() { return state.lineWidth; }, set lineWidth(v) { state.lineWidth = v; },
+        get globalAlpha() { return state.globalAlpha; }, set globalAlpha(v) { state.globalAlpha = v; },
+        lineCap: 'butt', lineJoin: 'miter', font: '', textAlign: 'left', textBaseline: 'alphabetic',
+        save() { stack.push({ ...state }); }, restore() { state = stack.pop(); },
+        beginPath() { path = []; }, closePath() {},
+        moveTo(x, y) { path.push(['M', x, y]); }, lineTo(x, y) { path.push(['L', x, y]); },
+        arc(x, y, r) { path.push(['A', x, y, r]); },
+        fill() { log.fills.push({ color: state.fillStyle, path: [...path] }); for (const p of path) if (p[0] === 'A') log.arcs.push({ x: p[1], y: p[2], r: p[3], color: state.fillStyle }); },
+        stroke() { log.strokes.push({ color: state.strokeStyle, width: state.lineWidth, path: [...path] }); },
+        fillRect() {}, setLineDash() {}, fillText(t, x, y) { log.texts.push({ t, x, y }); },
+        setTransform() {}, clearRect() {},
+    };
+    return { ctx, log };
+}

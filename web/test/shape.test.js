@@ -17,7 +17,7 @@ import { parseAssembly, restPose, sceneGeometry, componentShape, modelLayers, sh
 import { distToShape, hitTest } from '../geom/hit.js';
 import { drawComponents } from '../draw/links.js';
 import { layerStyle, roleStyle } from '../draw/style.js';
-import { near, nearPoint, readJson, here, webDir } from './helpers.js';
+import { near, nearPoint, readJson, recorder, here, webDir } from './helpers.js';
 
 const root = path.resolve(webDir, '..');
 const linkage = path.resolve(root, process.env.BUILD || 'build', 'linkage');
@@ -102,29 +102,11 @@ test('hit-testing finds a curve where it bulges, not along its chord', () => {
     assert.ok(far > 20, `the curve leaves the chord (${far.toFixed(1)})`);
 });
 
-function recorder() {
-    const strokes = [];
-    let st = { strokeStyle: '#000', fillStyle: '#000', lineWidth: 1, globalAlpha: 1 };
-    const stack = [];
-    let p = [];
-    const ctx = {
-        get strokeStyle() { return st.strokeStyle; }, set strokeStyle(v) { st.strokeStyle = v; },
-        get fillStyle() { return st.fillStyle; }, set fillStyle(v) { st.fillStyle = v; },
-        get lineWidth() { return st.lineWidth; }, set lineWidth(v) { st.lineWidth = v; },
-        get globalAlpha() { return st.globalAlpha; }, set globalAlpha(v) { st.globalAlpha = v; },
-        lineCap: 'butt', lineJoin: 'miter',
-        save() { stack.push({ ...st }); }, restore() { st = stack.pop(); },
-        beginPath() { p = []; }, closePath() {}, moveTo(x, y) { p.push(['M', x, y]); }, lineTo(x, y) { p.push(['L', x, y]); },
-        arc() {}, fill() {}, stroke() { strokes.push({ color: st.strokeStyle, path: [...p] }); },
-    };
-    return { ctx, strokes };
-}
-
 test('with layers on, parts are drawn back to front in their layer colours', () => {
     const m = parseAssembly(readJson('fixtures/satyr-shaped.json'));
     const g = sceneGeometry(m, restPose(m));
     const view = { scale: 1, ox: 0, oy: 0, width: 800, height: 600, dpr: 1 };
-    const { ctx, strokes } = recorder();
+    const { ctx, log: { strokes } } = recorder();
     drawComponents(ctx, view, g.components, { layers: true });
     const bars = strokes.filter((s) => s.path.length > 2);
     const order = [];
@@ -136,12 +118,12 @@ test('with layers on, parts are drawn back to front in their layer colours', () 
     /* Without layers, role colours. */
     const r = recorder();
     drawComponents(r.ctx, view, g.components, {});
-    assert.ok(r.strokes.some((s) => s.color === roleStyle('link').stroke));
-    assert.ok(!r.strokes.some((s) => s.color === layerStyle(3).stroke && layerStyle(3).stroke !== roleStyle('link').stroke &&
+    assert.ok(r.log.strokes.some((s) => s.color === roleStyle('link').stroke));
+    assert.ok(!r.log.strokes.some((s) => s.color === layerStyle(3).stroke && layerStyle(3).stroke !== roleStyle('link').stroke &&
         layerStyle(3).stroke !== roleStyle('bone').stroke));
     /* A curve is stroked along its polyline, with a move to each spur. */
     const foot = g.components.find((c) => c.id === 'foot');
-    const fs0 = r.strokes.find((s) => s.path.length === foot.points.length + 2);
+    const fs0 = r.log.strokes.find((s) => s.path.length === foot.points.length + 2);
     assert.ok(fs0, 'the foot: its curve and one spur');
     assert.equal(fs0.path.filter((x) => x[0] === 'M').length, 2);
 });

@@ -74,6 +74,23 @@ TEST(cmaes_ellipsoid_evaluations)
     return evals_match_reference("ellipsoid");
 }
 
+/*
+ * Set up `o` for `n` dimensions and initialise `c` from `x0v` in every coordinate, with
+ * the fields that `p` sets (seed, bounds, stop criteria; sigma0 0.5 unless set).
+ */
+static int start(struct lk_cmaes *c, struct cmaes_problem *o, int n, double x0v,
+                 struct lk_cmaes_params p)
+{
+    double x0[MAXN];
+    for (int i = 0; i < n; i++)
+        x0[i] = x0v;
+    p.dim = n;
+    p.x0 = x0;
+    p.sigma0 = p.sigma0 > 0 ? p.sigma0 : 0.5;
+    cmaes_problem_setup(o, n);
+    return lk_cmaes_init(c, &p);
+}
+
 /* ================================================================================== */
 /* Determinism and serialisation                                                      */
 /* ================================================================================== */
@@ -143,7 +160,8 @@ static int roundtrip(const struct lk_cmaes *from, struct lk_cmaes *to, int n)
     return rc;
 }
 
-/* Compare next `gens` populations of `a` (continuing) and `b` (restored) bitwise. */
+/* Compare next `gens` populations of `a` (continuing) and `b` (restored) bitwise, then
+ * release both. */
 static int same_future(struct lk_cmaes *a, struct lk_cmaes *b, cmaes_fn fn,
                        const struct cmaes_problem *o, int gens)
 {
@@ -166,6 +184,8 @@ static int same_future(struct lk_cmaes *a, struct lk_cmaes *b, cmaes_fn fn,
     free(pa);
     free(pb);
     free(fit);
+    lk_cmaes_release(a);
+    lk_cmaes_release(b);
     return ok;
 }
 
@@ -173,13 +193,8 @@ TEST(cmaes_save_load_after_tell)
 {
     struct cmaes_problem o;
     struct lk_cmaes a, b;
-    struct lk_cmaes_params p;
-    double x0[12], pop[12 * 32], fit[32];
-    cmaes_problem_setup(&o, 12);
-    for (int i = 0; i < 12; i++)
-        x0[i] = 0.5;
-    cmaes_fn_params(&p, 12, x0, 7);
-    ASSERT_EQ(lk_cmaes_init(&a, &p), 0);
+    double pop[12 * 32], fit[32];
+    ASSERT_EQ(start(&a, &o, 12, 0.5, (struct lk_cmaes_params){.seed = 7}), 0);
     for (int g = 0; g < 37; g++)
         ASSERT_EQ(cmaes_fn_generation(&a, cmaes_fn_ellipsoid, &o, pop, fit), 0);
     ASSERT_EQ(roundtrip(&a, &b, 12), 0);
@@ -188,8 +203,6 @@ TEST(cmaes_save_load_after_tell)
     ASSERT(lk_cmaes_best_f(&a) == lk_cmaes_best_f(&b));
     /* 60 generations span several lazy eigendecompositions */
     ASSERT(same_future(&a, &b, cmaes_fn_ellipsoid, &o, 60));
-    lk_cmaes_release(&a);
-    lk_cmaes_release(&b);
     return 0;
 }
 
@@ -197,14 +210,9 @@ TEST(cmaes_save_load_between_ask_and_tell)
 {
     struct cmaes_problem o;
     struct lk_cmaes a, b;
-    struct lk_cmaes_params p;
-    double x0[6], pa[6 * 32], pb[6 * 32], fit[32];
-    cmaes_problem_setup(&o, 6);
-    for (int i = 0; i < 6; i++)
-        x0[i] = 0.0;
-    cmaes_fn_params(&p, 6, x0, 11);
-    p.lambda = 9; /* odd lambda * dim: a spare normal deviate is pending in the RNG */
-    ASSERT_EQ(lk_cmaes_init(&a, &p), 0);
+    double pa[6 * 32], pb[6 * 32], fit[32];
+    /* odd lambda * dim: a spare normal deviate is pending in the RNG */
+    ASSERT_EQ(start(&a, &o, 6, 0.0, (struct lk_cmaes_params){.seed = 11, .lambda = 9}), 0);
     for (int g = 0; g < 23; g++)
         ASSERT_EQ(cmaes_fn_generation(&a, cmaes_fn_rosenbrock, &o, pa, fit), 0);
     ASSERT_EQ(lk_cmaes_ask(&a, pa), 0);
@@ -218,8 +226,6 @@ TEST(cmaes_save_load_between_ask_and_tell)
     ASSERT_EQ(lk_cmaes_tell(&a, fit), 0);
     ASSERT_EQ(lk_cmaes_tell(&b, fit), 0);
     ASSERT(same_future(&a, &b, cmaes_fn_rosenbrock, &o, 40));
-    lk_cmaes_release(&a);
-    lk_cmaes_release(&b);
     return 0;
 }
 
@@ -378,12 +384,10 @@ TEST(cmaes_blob_rejects_corruption)
     ASSERT(memcmp(pop, ref, sizeof(double) * 3 * lk_cmaes_lambda(&b)) == 0);
     /* and the intact blob loads */
     ASSERT_EQ(lk_cmaes_load(&b, blob, size), 0);
-    ASSERT(same_future(&a, &b, cmaes_fn_sphere, &o, 10));
     free(blob);
     free(bad);
-    lk_cmaes_release(&a);
-    lk_cmaes_release(&b);
     lk_cmaes_release(&fresh);
+    ASSERT(same_future(&a, &b, cmaes_fn_sphere, &o, 10));
     return 0;
 }
 
@@ -419,25 +423,20 @@ TEST(cmaes_bounds_box)
 {
     struct cmaes_problem o;
     struct lk_cmaes c;
-    struct lk_cmaes_params p;
-    double x0[8], lo[8], hi[8], fopt = 0.0;
-    cmaes_problem_setup(&o, 8);
+    double lo[8], hi[8], shift[8], fopt = 0.0;
     for (int i = 0; i < 8; i++) {
         lo[i] = -1.0 - i;
         hi[i] = 0.5 + 0.25 * i;
-        x0[i] = 0.0;
-        o.shift[i] = i % 3 == 0 ? -20.0 : i % 3 == 1 ? 20.0 : 0.1; /* 6 on a bound */
-        double proj = fmin(fmax(o.shift[i], lo[i]), hi[i]);
-        fopt += (proj - o.shift[i]) * (proj - o.shift[i]);
+        shift[i] = i % 3 == 0 ? -20.0 : i % 3 == 1 ? 20.0 : 0.1; /* 6 on a bound */
+        double proj = fmin(fmax(shift[i], lo[i]), hi[i]);
+        fopt += (proj - shift[i]) * (proj - shift[i]);
     }
-    cmaes_fn_params(&p, 8, x0, 21);
-    p.sigma0 = 2.0;
-    p.lower = lo;
-    p.upper = hi;
-    p.flags = LK_CMAES_FTARGET;
-    p.ftarget = fopt + 1e-9;
-    p.max_evals = 40000;
-    ASSERT_EQ(lk_cmaes_init(&c, &p), 0);
+    ASSERT_EQ(start(&c, &o, 8, 0.0,
+                    (struct lk_cmaes_params){.seed = 21, .sigma0 = 2.0, .lower = lo,
+                                             .upper = hi, .flags = LK_CMAES_FTARGET,
+                                             .ftarget = fopt + 1e-9, .max_evals = 40000}),
+              0);
+    memcpy(o.shift, shift, sizeof shift);
     int outside;
     ASSERT_EQ(bounded_run(&c, &o, lo, hi, &outside), LK_CMAES_TARGET);
     ASSERT_EQ(outside, 0);
@@ -458,20 +457,14 @@ TEST(cmaes_bounds_one_sided)
 {
     struct cmaes_problem o;
     struct lk_cmaes c;
-    struct lk_cmaes_params p;
-    double x0[4] = {3.0, 2.0, 1.0, 1.0}, lo[4] = {1.0, 1.0, -5.0, 1.0};
-    double hi[4] = {HUGE_VAL, HUGE_VAL, HUGE_VAL, HUGE_VAL};
+    const double x0[4] = {3.0, 2.0, 1.0, 1.0}, lo[4] = {1.0, 1.0, -5.0, 1.0};
+    const double shift[4] = {-3.0, 0.0, 2.0, 4.0}, fopt = 16.0 + 1.0;
     cmaes_problem_setup(&o, 4);
-    o.shift[0] = -3.0;
-    o.shift[1] = 0.0;
-    o.shift[2] = 2.0;
-    o.shift[3] = 4.0;
-    double fopt = 16.0 + 1.0;
-    cmaes_fn_params(&p, 4, x0, 8);
-    p.lower = lo;
-    p.flags = LK_CMAES_FTARGET;
-    p.ftarget = fopt + 1e-10;
-    p.max_evals = 20000;
+    memcpy(o.shift, shift, sizeof shift);
+    /* no upper bounds: p.upper NULL is +inf */
+    struct lk_cmaes_params p = {.dim = 4, .x0 = x0, .sigma0 = 0.5, .seed = 8, .lower = lo,
+                                .flags = LK_CMAES_FTARGET, .ftarget = fopt + 1e-10,
+                                .max_evals = 20000};
     ASSERT_EQ(lk_cmaes_init(&c, &p), 0);
     int outside;
     ASSERT_EQ(bounded_run(&c, &o, lo, NULL, &outside), LK_CMAES_TARGET);
@@ -482,7 +475,6 @@ TEST(cmaes_bounds_one_sided)
     ASSERT_NEAR(x[2], 2.0, 1e-4);
     ASSERT_NEAR(x[3], 4.0, 1e-4);
     lk_cmaes_release(&c);
-    (void)hi;
     return 0;
 }
 
@@ -490,23 +482,21 @@ TEST(cmaes_bounds_one_sided)
 /* Stopping, IPOP, API                                                                */
 /* ================================================================================== */
 
-static int stop_run(int n, cmaes_fn fn, struct lk_cmaes_params *p, struct lk_cmaes *c)
+/* start(), then run `fn` to its stop: the reason, or -1. `c` stays for the test to inspect
+ * and release. */
+static int stop_run(struct lk_cmaes *c, cmaes_fn fn, int n, double x0v,
+                    struct lk_cmaes_params p)
 {
     struct cmaes_problem o;
-    cmaes_problem_setup(&o, n);
-    if (lk_cmaes_init(c, p))
-        return -1;
-    return cmaes_fn_run(c, fn, &o);
+    return start(c, &o, n, x0v, p) ? -1 : cmaes_fn_run(c, fn, &o);
 }
 
 TEST(cmaes_stop_maxevals)
 {
     struct lk_cmaes c;
-    struct lk_cmaes_params p;
-    double x0[10] = {0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5};
-    cmaes_fn_params(&p, 10, x0, 1);
-    p.max_evals = 505;
-    ASSERT_EQ(stop_run(10, cmaes_fn_rosenbrock, &p, &c), LK_CMAES_MAXEVALS);
+    ASSERT_EQ(stop_run(&c, cmaes_fn_rosenbrock, 10, 0.5,
+                       (struct lk_cmaes_params){.seed = 1, .max_evals = 505}),
+              LK_CMAES_MAXEVALS);
     ASSERT_EQ(lk_cmaes_lambda(&c), 10);
     ASSERT_EQ(lk_cmaes_evaluations(&c), 510); /* whole generations: first >= 505 */
     ASSERT_EQ(lk_cmaes_generation(&c), 51);
@@ -520,13 +510,11 @@ TEST(cmaes_stop_maxevals)
 TEST(cmaes_stop_tolx)
 {
     struct lk_cmaes c;
-    struct lk_cmaes_params p;
-    double x0[6] = {1, 1, 1, 1, 1, 1};
-    cmaes_fn_params(&p, 6, x0, 2);
-    p.tolx = 1e-7;
-    p.tolfun = -1.0; /* off */
-    ASSERT_EQ(stop_run(6, cmaes_fn_sphere, &p, &c), LK_CMAES_TOLX);
     double m[6];
+    /* tolfun off */
+    ASSERT_EQ(stop_run(&c, cmaes_fn_sphere, 6, 1.0,
+                       (struct lk_cmaes_params){.seed = 2, .tolx = 1e-7, .tolfun = -1.0}),
+              LK_CMAES_TOLX);
     lk_cmaes_mean(&c, m);
     for (int i = 0; i < 6; i++)
         ASSERT_NEAR(m[i], 0.0, 1e-6); /* the steps are below 1e-7 */
@@ -539,12 +527,10 @@ TEST(cmaes_stop_tolx)
 TEST(cmaes_stop_target)
 {
     struct lk_cmaes c;
-    struct lk_cmaes_params p;
-    double x0[6] = {1, 1, 1, 1, 1, 1};
-    cmaes_fn_params(&p, 6, x0, 3);
-    p.flags = LK_CMAES_FTARGET;
-    p.ftarget = 1e-4;
-    ASSERT_EQ(stop_run(6, cmaes_fn_sphere, &p, &c), LK_CMAES_TARGET);
+    int why = stop_run(&c, cmaes_fn_sphere, 6, 1.0,
+                       (struct lk_cmaes_params){.seed = 3, .flags = LK_CMAES_FTARGET,
+                                                .ftarget = 1e-4});
+    ASSERT_EQ(why, LK_CMAES_TARGET);
     ASSERT(lk_cmaes_best_f(&c) <= 1e-4);
     ASSERT_LT(1e-7, lk_cmaes_best_f(&c)); /* stopped in the generation it got there */
     lk_cmaes_release(&c);
@@ -554,10 +540,8 @@ TEST(cmaes_stop_target)
 TEST(cmaes_stop_tolfun)
 {
     struct lk_cmaes c;
-    struct lk_cmaes_params p;
-    double x0[5] = {0};
-    cmaes_fn_params(&p, 5, x0, 4);
-    ASSERT_EQ(stop_run(5, constant, &p, &c), LK_CMAES_TOLFUN);
+    ASSERT_EQ(stop_run(&c, constant, 5, 0.0, (struct lk_cmaes_params){.seed = 4}),
+              LK_CMAES_TOLFUN);
     /* the history must be full: 10 + ceil(30 n / lambda) generations */
     ASSERT_EQ(lk_cmaes_generation(&c), 10 + (30 * 5 + 7) / 8);
     lk_cmaes_release(&c);
@@ -576,13 +560,10 @@ static double ill(const struct cmaes_problem *o, const double *x)
 TEST(cmaes_stop_condition)
 {
     struct lk_cmaes c;
-    struct lk_cmaes_params p;
-    double x0[4] = {1, 1, 1, 1};
-    cmaes_fn_params(&p, 4, x0, 5);
-    p.tolx = -1.0;
-    p.tolfun = -1.0;
-    ASSERT_EQ(stop_run(4, ill, &p, &c), LK_CMAES_CONDITION);
+    int why = stop_run(&c, ill, 4, 1.0,
+                       (struct lk_cmaes_params){.seed = 5, .tolx = -1.0, .tolfun = -1.0});
     lk_cmaes_release(&c);
+    ASSERT_EQ(why, LK_CMAES_CONDITION);
     return 0;
 }
 
@@ -633,15 +614,13 @@ static double half_nan(const struct cmaes_problem *o, const double *x)
 TEST(cmaes_nan_fitness)
 {
     struct lk_cmaes c;
-    struct lk_cmaes_params p;
-    double x0[5] = {1, 1, 1, 1, 1};
-    cmaes_fn_params(&p, 5, x0, 9);
-    p.flags = LK_CMAES_FTARGET;
-    p.ftarget = 1e-8;
-    p.max_evals = 20000;
-    ASSERT_EQ(stop_run(5, half_nan, &p, &c), LK_CMAES_TARGET);
-    ASSERT(lk_cmaes_best_f(&c) <= 1e-8);
+    int why = stop_run(&c, half_nan, 5, 1.0,
+                       (struct lk_cmaes_params){.seed = 9, .flags = LK_CMAES_FTARGET,
+                                                .ftarget = 1e-8, .max_evals = 20000});
+    double best = lk_cmaes_best_f(&c);
     lk_cmaes_release(&c);
+    ASSERT_EQ(why, LK_CMAES_TARGET);
+    ASSERT(best <= 1e-8);
     return 0;
 }
 
