@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Tests of the `linkage` command as a script would use it: exit codes, output shape,
-# error messages. Prints "cli: N passed, N failed".
+# error messages. Prints "cli: N passed, N failed, 0 skipped".
 set -u
 BUILD=${BUILD:-build}
 L="$BUILD/linkage"

@@ -2,7 +2,7 @@
 # Fabrication tests against the `linkage` command: BVH import checked by an independent
 # forward kinematics (bvh_check.py), layering checked by an independent polygon test and
 # the SVG / DXF (ezdxf) / STL exports checked by independent readers (fab_check.py), on
-# mechanisms made with `linkage design --auto`. Prints "fab: N passed, N failed".
+# mechanisms made with `linkage design --auto`. Prints "fab: N passed, N failed, 0 skipped".
 # Needs python3 with numpy and ezdxf (Debian: python3-numpy python3-ezdxf).
 set -u
 BUILD=${BUILD:-build}

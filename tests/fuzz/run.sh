@@ -4,7 +4,7 @@
 # (tests/fuzz/regressions/<harness>/*) once, then fuzzes each harness for FUZZ_SECONDS
 # (default 60; 0 replays only) with -max_total_time, -rss_limit_mb=2048 and -timeout=10.
 # Per harness it prints executions, exec/s and crashes; it closes with
-# "fuzz: N passed, N failed" (a harness passes when its regressions replay cleanly and
+# "fuzz: N passed, N failed, 0 skipped" (a harness passes when its regressions replay cleanly and
 # fuzzing found nothing) and exits non-zero on any failure.
 #
 #   tests/fuzz/run.sh [HARNESS...]         e.g. tests/fuzz/run.sh fuzz_bvh

@@ -6,7 +6,7 @@
 # installed migrations, serve the installed index.html at /, and exit 0 on SIGTERM. The
 # installed systemd unit and sample configuration must exist and name the prefix, and
 # the daemon must also start from the sample configuration's variables alone.
-# Closes with "install: N passed, N failed"; exits non-zero on failures.
+# Closes with "install: N passed, N failed, 0 skipped"; exits non-zero on failures.
 #
 #   tests/install/run.sh          INSTALL_KEEP=1 keeps the temporary prefix
 set -u -o pipefail
