@@ -96,9 +96,10 @@ check-structure: all
 	@rc=0; python3 tests/check/symbols.py $(LIBLK) --control $(LIBLKIO) || rc=1; \
 	    python3 tests/check/layers.py --build $(BUILD) || rc=1; exit $$rc
 
-# The structural checks, then the whole suite (make -k check runs the suite even when a
-# structural check fails).
-check: check-structure test
+# The structural checks, then the whole suite: both run, and either failing fails check.
+check:
+	@rc=0; $(MAKE) --no-print-directory check-structure || rc=1; \
+	    $(MAKE) --no-print-directory test || rc=1; exit $$rc
 
 # Jobs on a real single-node Slurm (root: installs slurm-wlm and munge, starts them).
 test-slurm: all
