@@ -114,8 +114,8 @@ def main(argv):
             obj = m.group(1)
             continue
         w = line.split()
-        # value, flags..., section, size, name: objects in .data or .bss
-        if len(w) >= 5 and " O " in line and re.fullmatch(r"\.(data|bss)(\.\S+)?", w[-3]) \
+        # value, flags..., section, size, name: objects in .data or .bss (or thread-local)
+        if len(w) >= 5 and " O " in line and re.fullmatch(r"\.t?(data|bss)(\.\S+)?", w[-3]) \
                 and not w[-3].startswith(".data.rel.ro") and int(w[-2], 16) > 0:
             data.append("  %s: %s in %s" % (obj, w[-1], w[-3]))
     report.check("%s holds no writable static data" % lib, data)
