@@ -4,19 +4,23 @@ optimization jobs, restart it each time, and check that
 
   - PRAGMA integrity_check says ok after every restart;
   - every commit the client was told succeeded (2xx) is in the database;
+  - at least one kill landed while a job was running: after the kill, the database (which
+    the dead daemon can no longer change) shows a job in state 'running';
   - no job is lost or run twice (every job ends 'done' with exactly one result step);
   - every job's result is bit-identical to an uninterrupted run with the same seed,
     computed independently by `linkage optimize` on the job's step.
 
+The kills come at random moments, except that until one of them has found a job running,
+each waits for the database to show a job past its first generation.
+
 Usage: kill9.py [--kills N] [--jobs J] [--evals E] [--seed S]; prints
-"faults: N passed, N failed". Deterministic for a seed except for the kill moments'
+"faults: N passed, N failed, 0 skipped". Deterministic for a seed except for the kill moments'
 interaction with the OS scheduler.
 """
 import argparse
 import json
 import os
 import random
-import shutil
 import signal
 import sqlite3
 import subprocess
@@ -26,14 +30,10 @@ import threading
 import time
 import urllib.error
 import urllib.request
-from listening import listening_line
+from faultkit import BUILD, ROOT, SATYR, Report, listening_line, terminate
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-BUILD = os.environ.get("BUILD", "build")
 DAEMON = os.path.join(ROOT, BUILD, "linkaged")
 LINKAGE = os.path.join(ROOT, BUILD, "linkage")
-SHARED = os.environ.get("LK_SHARED") or os.path.join(ROOT, "..", "shared")
-SATYR = os.path.join(SHARED, "characters", "satyr-leg.json")
 
 
 class Daemon:
@@ -61,9 +61,7 @@ class Daemon:
 
     def stop(self):
         if self.proc:
-            self.proc.send_signal(signal.SIGTERM)
-            self.proc.wait(timeout=30)
-            self.proc.stdout.close()
+            terminate(self.proc, 30)
             self.proc = None
 
 
@@ -80,6 +78,29 @@ def call(d, method, path, body=None, token=None, timeout=30):
         return e.code, json.loads(e.read() or b"{}")
 
 
+# Jobs the daemon was running, with the evaluations of their last checkpoint.
+RUNNING_SQL = ("SELECT id, json_extract(progress, '$.evaluations') FROM jobs "
+               "WHERE state = 'running' ORDER BY id")
+
+
+def wait_for_running_job(db, timeout):
+    """Return once the database shows a job running past its first generation (or after
+    `timeout` seconds, or when no job is left queued or running)."""
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        try:
+            con = sqlite3.connect("file:%s?mode=ro" % db, uri=True, timeout=5)
+            running = [e for _, e in con.execute(RUNNING_SQL).fetchall() if e]
+            left = con.execute("SELECT count(*) FROM jobs WHERE state IN "
+                               "('queued', 'running')").fetchone()[0]
+            con.close()
+            if running or not left:
+                return
+        except sqlite3.Error:
+            pass
+        time.sleep(0.02)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--kills", type=int, default=10)
@@ -90,17 +111,8 @@ def main():
     rnd = random.Random(args.seed)
     tmp = tempfile.mkdtemp(prefix="lk-faults-")
     d = Daemon(tmp)
-    passed = failed = 0
-
-    def ok(name):
-        nonlocal passed
-        passed += 1
-        print("ok   " + name, flush=True)
-
-    def bad(name, why):
-        nonlocal failed
-        failed += 1
-        print("FAIL %s: %s" % (name, why), flush=True)
+    report = Report("faults")
+    ok, bad = report.ok, report.bad
 
     d.start()
     _, r = call(d, "POST", "/api/v1/users", {"email": "f@example.com", "password": "faults pass",
@@ -166,23 +178,23 @@ def main():
 
     th = threading.Thread(target=committer, daemon=True)
     th.start()
-    during_jobs = 0  # kills that landed while a job was queued or running
+    hits = []  # (kill, job, evaluations) for each kill that found a job running
     for k in range(args.kills):
-        time.sleep(rnd.uniform(0.2, 1.5))
-        try:
-            con = sqlite3.connect("file:%s?mode=ro" % d.db, uri=True, timeout=5)
-            during_jobs += con.execute("SELECT count(*) > 0 FROM jobs WHERE state IN "
-                                       "('queued', 'running')").fetchone()[0]
-            con.close()
-        except sqlite3.Error:
-            pass
+        if hits:
+            time.sleep(rnd.uniform(0.2, 1.5))
+        else:
+            # Until one has, a kill waits for a job that has run a generation.
+            wait_for_running_job(d.db, 60)
         d.kill9()
+        # The daemon is dead: what the database says now is what the kill interrupted.
         try:
             con = sqlite3.connect(d.db)
             res = con.execute("PRAGMA integrity_check").fetchone()[0]
+            running = con.execute(RUNNING_SQL).fetchall()
             con.close()
         except sqlite3.Error as e:
-            res = str(e)
+            res, running = str(e), []
+        hits += [(k + 1, j, e or 0) for j, e in running]
         if res == "ok":
             ok("integrity after kill %d" % (k + 1))
         else:
@@ -190,7 +202,13 @@ def main():
         d.start()
     stop.set()
     th.join(timeout=30)
-    print("     %d kills, %d of them with jobs queued or running" % (args.kills, during_jobs))
+    landed = sorted({h[0] for h in hits})
+    what = ", ".join("kill %d: job %s at %s evaluations" % h for h in hits)
+    if landed:
+        ok("%d of %d kills landed while a job was running (%s)" % (len(landed), args.kills, what))
+    else:
+        bad("a kill while a job runs", "none of %d kills found a job in state running in the "
+            "database" % args.kills)
     # Every acknowledged commit is there.
     _, r = call(d, "GET", "/api/v1/designs/%s/steps" % cd["id"], token=token)
     have = {int(s["id"]) for s in r["steps"]}
@@ -247,12 +265,7 @@ def main():
     if same == len(done) and done:
         ok("%d results bit-identical to uninterrupted runs" % same)
     d.stop()
-    if failed == 0:
-        shutil.rmtree(tmp, ignore_errors=True)
-    else:
-        print("(logs kept in %s)" % tmp)
-    print("faults: %d passed, %d failed" % (passed, failed))
-    return 1 if failed else 0
+    return report.finish(tmp)
 
 
 if __name__ == "__main__":

@@ -6,7 +6,7 @@
 # installed migrations, serve the installed index.html at /, and exit 0 on SIGTERM. The
 # installed systemd unit and sample configuration must exist and name the prefix, and
 # the daemon must also start from the sample configuration's variables alone.
-# Closes with "install: N passed, N failed"; exits non-zero on failures.
+# Closes with "install: N passed, N failed, 0 skipped"; exits non-zero on failures.
 #
 #   tests/install/run.sh          INSTALL_KEEP=1 keeps the temporary prefix
 set -u -o pipefail
@@ -43,7 +43,7 @@ check() { # check NAME COMMAND...
     if "$@" >/dev/null 2>&1; then ok "$name"; else bad "$name"; fi
 }
 finish() {
-    echo "install: $pass passed, $fail failed"
+    echo "install: $pass passed, $fail failed, 0 skipped"
     [ "$fail" -eq 0 ]
     exit
 }
@@ -73,19 +73,13 @@ fi
 schema=$(find "$PREFIX/share/linkage/migrations" -name '[0-9][0-9][0-9][0-9]*.sql' \
     -printf '%f\n' 2>/dev/null | sed -E 's/^0*([0-9]+).*/\1/' | sort -n | tail -n 1)
 WEB=$PREFIX/share/linkage/web
-have_web=
-if [ -f "$ROOT/web/index.html" ]; then
-    have_web=1
-    check "share/linkage/web/index.html installed" cmp "$ROOT/web/index.html" "$WEB/index.html"
-    leftovers=$(cd "$WEB" 2>/dev/null && ls -d node_modules test package.json \
-        package-lock.json 2>/dev/null | tr '\n' ' ')
-    if [ -z "$leftovers" ]; then
-        ok "no development files in share/linkage/web"
-    else
-        bad "no development files in share/linkage/web" "found $leftovers"
-    fi
+check "share/linkage/web/index.html installed" cmp "$ROOT/web/index.html" "$WEB/index.html"
+leftovers=$(cd "$WEB" 2>/dev/null && ls -d node_modules test package.json \
+    package-lock.json 2>/dev/null | tr '\n' ' ')
+if [ -z "$leftovers" ]; then
+    ok "no development files in share/linkage/web"
 else
-    echo "skip web/index.html is not in the repository; front end checks skipped"
+    bad "no development files in share/linkage/web" "found $leftovers"
 fi
 
 UNIT=$PREFIX/lib/systemd/system/linkaged.service
@@ -104,12 +98,12 @@ if grep -q '@[A-Z]*@' "$UNIT" "$CONF" 2>/dev/null; then
 else
     ok "no unreplaced @PLACEHOLDERS@"
 fi
-if command -v systemd-analyze >/dev/null 2>&1; then
-    if systemd-analyze verify "$UNIT" >"$TMP/verify.log" 2>&1; then
-        ok "systemd-analyze verify"
-    else
-        bad "systemd-analyze verify" "$(head -n 3 "$TMP/verify.log")"
-    fi
+if ! command -v systemd-analyze >/dev/null 2>&1; then
+    bad "systemd-analyze verify" "systemd-analyze is missing (apt-get install -y systemd)"
+elif systemd-analyze verify "$UNIT" >"$TMP/verify.log" 2>&1; then
+    ok "systemd-analyze verify"
+else
+    bad "systemd-analyze verify" "$(head -n 3 "$TMP/verify.log")"
 fi
 check "installed linkaged --self-test" "$PREFIX/bin/linkaged" --self-test
 
@@ -168,29 +162,35 @@ serve_checks() { # serve_checks LABEL
     else
         bad "$label: schema_version" "want $schema, got $(head -c 200 "$TMP/healthz.json")"
     fi
-    if [ -n "$have_web" ]; then
-        st=$(get "$port" / "$TMP/index.html")
-        if [ "$st" = 200 ] && cmp -s "$TMP/index.html" "$WEB/index.html"; then
-            ok "$label: GET / serves the installed index.html"
-        else
-            bad "$label: GET /" "status $st"
-        fi
+    st=$(get "$port" / "$TMP/index.html")
+    if [ "$st" = 200 ] && cmp -s "$TMP/index.html" "$WEB/index.html"; then
+        ok "$label: GET / serves the installed index.html"
+    else
+        bad "$label: GET /" "status $st"
+    fi
+}
+
+# installed TAG LABEL [FLAGS...]: start the installed daemon with FLAGS, run serve_checks
+# (and for the flags, that the database is under --db), then SIGTERM must exit 0.
+installed() {
+    local tag=$1 label=$2
+    shift 2
+    if start "$tag" "$@"; then
+        ok "$label: the installed daemon prints 'listening on' (port $port)"
+        serve_checks "$label"
+        [ "$tag" = flags ] && check "database created under --db" test -f "$TMP/db/linkage.db"
+        stop
+        if [ "$rc" = 0 ]; then ok "$label: SIGTERM: exit code 0"; else bad "$label: SIGTERM" "exit $rc"; fi
+    else
+        bad "$label: the installed daemon prints 'listening on'" "$(tail -n 5 "$TMP/stderr.log")"
+        [ -n "$pid" ] && kill -KILL "$pid" 2>/dev/null
+        pid=
     fi
 }
 
 echo "== the installed daemon"
-if start flags --port 0 --db "$TMP/db/linkage.db" --web "$WEB" \
-    --migrations "$PREFIX/share/linkage/migrations"; then
-    ok "installed daemon prints 'listening on' (port $port)"
-    serve_checks "flags"
-    check "database created under --db" test -f "$TMP/db/linkage.db"
-    stop
-    if [ "$rc" = 0 ]; then ok "SIGTERM: exit code 0"; else bad "SIGTERM" "exit $rc"; fi
-else
-    bad "installed daemon prints 'listening on'" "$(tail -n 5 "$TMP/stderr.log")"
-    [ -n "$pid" ] && kill -KILL "$pid" 2>/dev/null
-    pid=
-fi
+installed flags flags --port 0 --db "$TMP/db/linkage.db" --web "$WEB" \
+    --migrations "$PREFIX/share/linkage/migrations"
 
 echo "== the installed daemon from the sample configuration"
 # The sample's variables as systemd's EnvironmentFile would set them, with a free port
@@ -207,16 +207,7 @@ if (
     . "$CONF"
     set +a
     export LINKAGED_PORT=0 LINKAGED_BIND=127.0.0.1 LINKAGED_DB=$TMP/db2/linkage.db
-    if start conf; then
-        ok "daemon from the sample configuration prints 'listening on' (port $port)"
-        serve_checks "sample configuration"
-        stop
-        if [ "$rc" = 0 ]; then ok "SIGTERM: exit code 0"; else bad "SIGTERM" "exit $rc"; fi
-    else
-        bad "daemon from the sample configuration" "$(tail -n 5 "$TMP/stderr.log")"
-        [ -n "$pid" ] && kill -KILL "$pid" 2>/dev/null
-        pid=
-    fi
+    installed conf "sample configuration"
     unset LINKAGED_PORT LINKAGED_BIND LINKAGED_DB LINKAGED_WEB LINKAGED_MIGRATIONS
 else
     bad "sample configuration is a shell-readable environment file"

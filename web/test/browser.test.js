@@ -10,7 +10,10 @@
  * from a motor click to the candidates drawn and the frame rate, and fails on any
  * browser console error that the test did not provoke on purpose.
  *
- * Skips (with the reason) when build/linkaged, playwright-core or Chromium is missing.
+ * Nothing here skips: a missing build/linkaged, Chromium or playwright-core fails the first
+ * test with the reason, and a stage after a failed one fails as "not run". The first test
+ * also checks that every route this file and web/api.js use is in the service's route
+ * table (GET /api/openapi.json), so that no stage can meet a 404 or a 501 by design.
  */
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
@@ -28,32 +31,31 @@ const outDir = path.resolve(root, 'tests/out/web');
 const CHROMIUM_ARGS = ['--headless', '--no-sandbox', '--disable-gpu', '--disable-background-networking',
     '--disable-component-update', '--disable-sync', '--no-first-run'];
 
-let skip = false;
-if (!fs.existsSync(daemonPath)) skip = `${path.relative(root, daemonPath)} is missing (build it with make)`;
-else if (!fs.existsSync(chromiumPath)) skip = `${chromiumPath} is missing (apt-get install -y chromium)`;
+/* What the tests need and do not have, as a sentence; null when all is there. */
+let missing = null;
+if (!fs.existsSync(daemonPath)) missing = `${path.relative(root, daemonPath)} is missing (build it with make)`;
+else if (!fs.existsSync(chromiumPath)) missing = `${chromiumPath} is missing (apt-get install -y chromium)`;
 let chromium = null;
-if (!skip) {
+if (!missing) {
     try {
         ({ chromium } = await import('playwright-core'));
     } catch {
-        skip = 'playwright-core is not installed (npm ci in web/)';
+        missing = 'playwright-core is not installed (npm ci in web/)';
     }
 }
-if (skip) console.log(`# browser tests skipped: ${skip}`);
 
 const state = {
     daemon: null, base: null, tmp: null, ctx: null, page: null, errors: [], allowed: [],
     email: `designer-${process.pid}-${Date.now()}@example.org`, password: 'correct horse 42',
-    token: null, designId: null, clicks: [], fps: null, failedStage: null,
+    token: null, designId: null, clicks: [], fps: null, failedStage: null, setupError: null,
 };
 
-/* Run `fn` only if no earlier stage failed (later stages build on earlier ones). */
+/* Run `fn` only if no earlier stage failed (later stages build on earlier ones); a stage
+   that cannot run fails, naming the stage it needed. */
 function stage(name, fn, timeout = 60000) {
-    test(name, { skip, timeout }, async (t) => {
-        if (state.failedStage) {
-            t.skip(`needs "${state.failedStage}"`);
-            return;
-        }
+    test(name, { timeout }, async (t) => {
+        if (state.failedStage)
+            throw new Error(`not run: needs "${state.failedStage}", which failed`);
         try {
             await fn(t);
         } catch (e) {
@@ -104,6 +106,17 @@ async function http(method, p, body) {
 }
 
 const editor = (fn, arg) => state.page.evaluate(fn, arg);
+/* Pixels of the canvas `sel` whose channels (r, g, b, a) all lie within [lo, hi]. */
+const countPixels = (sel, lo, hi) => editor(([s, l, h]) => {
+    const c = document.querySelector(s);
+    const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+    let n = 0;
+    for (let i = 0; i < d.length; i += 4)
+        n += [0, 1, 2, 3].every((k) => d[i + k] >= l[k] && d[i + k] <= h[k]);
+    return n;
+}, [sel, lo, hi]);
+/* The bounds of countPixels() for a colour [r, g, b] within +-tol, any alpha. */
+const around = (rgb, tol) => [[...rgb.map((v) => v - tol), 0], [...rgb.map((v) => v + tol), 255]];
 const design = () => editor(() => {
     const e = window.linkageStudio.editor;
     return e && e.design ? { version: e.design.version, step: e.design.step,
@@ -111,7 +124,15 @@ const design = () => editor(() => {
 });
 
 before(async () => {
-    if (skip) return;
+    if (missing) return;
+    try {
+        await setUp();
+    } catch (e) {
+        state.setupError = e;
+    }
+});
+
+async function setUp() {
     fs.mkdirSync(outDir, { recursive: true });
     for (const f of fs.readdirSync(outDir)) if (f.endsWith('.png')) fs.rmSync(path.join(outDir, f));
     state.tmp = fs.mkdtempSync(path.join(os.tmpdir(), 'lk-web-'));
@@ -133,7 +154,7 @@ before(async () => {
     });
     state.page.on('pageerror', (e) => state.errors.push(`uncaught: ${e.message}`));
     state.page.setDefaultTimeout(15000);
-});
+}
 
 after(async () => {
     if (state.ctx) await state.ctx.close().catch(() => {});
@@ -148,6 +169,43 @@ after(async () => {
         console.log(`# click to candidates drawn (satyr-leg, ms): ${state.clicks.map((c) => `${c.motor}${c.pair ? ' (pair)' : ''} ${c.drawn.toFixed(0)} [service ${c.service.toFixed(0)}, wall ${c.wall.toFixed(0)}]`).join('; ')}; worst ${Math.max(...all).toFixed(0)}`);
     }
     if (state.fps) console.log(`# lanternino animation: ${state.fps.fps.toFixed(1)} fps over ${state.fps.seconds.toFixed(1)} s, ${state.fps.drawMsPerFrame.toFixed(2)} ms drawing per frame, longest gap ${state.fps.maxGapMs.toFixed(0)} ms`);
+});
+
+/* The routes web/api.js calls, as [METHOD, path with {} for each parameter]. */
+function apiRoutes() {
+    const src = fs.readFileSync(path.join(webDir, 'api.js'), 'utf8');
+    const verbs = { get: 'GET', post: 'POST', patch: 'PATCH', del: 'DELETE' };
+    const routes = [];
+    const re = /(?:\b(get|post|patch|del)\(|request\('([A-Z]+)',\s*|new EventSource\()`\$\{BASE\}([^`?$]*(?:\$\{[^}]*\}[^`?$]*)*)/g;
+    for (const m of src.matchAll(re)) {
+        const method = m[1] ? verbs[m[1]] : m[2] || 'GET';
+        /* A ${...} after a slash is a path parameter; one elsewhere adds a query string. */
+        const p = m[3].replace(/\/\$\{[^}]*\}/g, '/{}').replace(/\$\{.*$/, '');
+        routes.push([method, `/api/v1${p}`]);
+    }
+    return routes;
+}
+
+/* The routes this file calls itself, outside the page. */
+const TEST_ROUTES = [
+    ['POST', '/api/v1/sessions'], ['POST', '/api/v1/users'], ['GET', '/api/v1/jobs'],
+    ['GET', '/api/v1/designs/{}'], ['GET', '/api/v1/designs/{}/steps'],
+    ['POST', '/api/v1/designs/{}/checkout'], ['POST', '/api/v1/projects/{}/designs'],
+    ['POST', '/api/v1/designs/{}/shape'], ['POST', '/api/v1/projects/{}/designs/bvh'],
+];
+
+stage('the daemon, Chromium and playwright-core are there, and every route used is served', async () => {
+    assert.equal(missing, null, `cannot run the browser tests: ${missing}`);
+    if (state.setupError) throw new Error(`setting up the daemon and Chromium failed: ${state.setupError.stack}`);
+    const r = await fetch(`${state.base}/api/openapi.json`);
+    assert.equal(r.status, 200);
+    const served = new Set();
+    for (const [p, ops] of Object.entries((await r.json()).paths))
+        for (const m of Object.keys(ops)) served.add(`${m.toUpperCase()} ${p.replace(/\{[^}]*\}/g, '{}')}`);
+    const used = [...apiRoutes(), ...TEST_ROUTES].map(([m, p]) => `${m} ${p}`);
+    assert.ok(apiRoutes().length >= 30, `web/api.js routes found: ${apiRoutes().length}`);
+    const absent = [...new Set(used)].filter((u) => !served.has(u));
+    assert.deepEqual(absent, [], 'routes used by the page or the test that the service does not serve');
 });
 
 stage('sign up and land on the teams page', async () => {
@@ -302,13 +360,7 @@ stage('replace every motor through the canvas and the gallery', async () => {
         await p.waitForFunction(() => window.linkageStudio.editor.hoverCandidate !== null);
         await p.waitForTimeout(100);
         await shot(`07-overlay-${round}-${motor}`);
-        const overlayPx = await editor(() => {
-            const c = document.querySelector('canvas.design-canvas');
-            const d2 = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
-            let n = 0;
-            for (let i = 0; i < d2.length; i += 4) if (d2[i] > 170 && d2[i + 1] < 80 && d2[i + 2] > 170) n++;
-            return n;
-        });
+        const overlayPx = await countPixels('canvas.design-canvas', [171, 0, 171, 0], [255, 79, 255, 255]);
         assert.ok(overlayPx > 50, `the hovered candidate is overlaid in the candidate colour (${overlayPx} px)`);
         const v0 = d.version;
         await card.click();
@@ -411,13 +463,8 @@ stage('a team mate changes the design first: conflict, reload, nothing lost', as
     assert.equal(state.allowed.length, 0, 'the 409 was seen in the console as expected');
 });
 
-stage('queue an optimization and watch its progress to the result', async (t) => {
+stage('queue an optimization and watch its progress to the result', async () => {
     const p = state.page;
-    const probe = await http('GET', '/api/v1/jobs');
-    if (probe.status === 501) {
-        t.skip('the service answers 501 for jobs: optimization is not implemented in this build');
-        return;
-    }
     await p.fill('.opt-form input[name=evals]', '1500');
     await p.fill('.opt-form input[name=seed]', '7');
     await p.click('text=Queue optimization');
@@ -454,13 +501,7 @@ stage('add an auxiliary link: pick two points, see the dyad, commit', async () =
     await p.waitForFunction(() => { const a = window.linkageStudio.editor.aux; return a && a.plan; });
     await p.waitForTimeout(100);
     await shot('15-auxiliary-preview');
-    const purple = await editor(() => {
-        const c = document.querySelector('canvas.design-canvas');
-        const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
-        let n = 0;
-        for (let i = 0; i < d.length; i += 4) if (Math.abs(d[i] - 0x7e) < 12 && Math.abs(d[i + 1] - 0x22) < 12 && Math.abs(d[i + 2] - 0xce) < 12) n++;
-        return n;
-    });
+    const purple = await countPixels('canvas.design-canvas', ...around([0x7e, 0x22, 0xce], 11));
     assert.ok(purple > 30, `the dyad is drawn (${purple} px)`);
     const d0 = await design();
     await p.click('text=Add auxiliary link');
@@ -496,33 +537,19 @@ stage('export the parts as SVG and STL', async () => {
     assert.ok(n > 100, `${n} triangles`);
 });
 
-stage('the jobs page lists the job', async (t) => {
+stage('the jobs page lists the job', async () => {
     const p = state.page;
     await p.click('.app-nav >> text=Jobs');
     await p.waitForSelector('h1:has-text("Jobs")');
-    const probe = await http('GET', '/api/v1/jobs');
-    if (probe.status === 501) {
-        await shot('17-jobs');
-        t.skip('jobs are not implemented in this build of the service');
-        return;
-    }
+    const jobs = await http('GET', '/api/v1/jobs');
+    assert.equal(jobs.status, 200);
+    assert.ok(jobs.json.jobs.length >= 1, `the optimization's job is listed: ${JSON.stringify(jobs.json)}`);
     await p.waitForSelector('table.jobs tbody tr');
     await shot('17-jobs');
 });
 
-/* A finishing route of the service that the route table may not list yet: skip when so. */
-async function routeMissing(t, method, p, what) {
-    const r = await http(method, p, {});
-    if (r.status === 405 || (r.status === 404 && r.json && r.json.error && r.json.error.code === 'no_route')) {
-        t.skip(`${method} ${p.replace(/\/\d+\//g, '/{id}/')} answers ${r.status}: ${what} is not wired into this build's route table yet`);
-        return true;
-    }
-    return false;
-}
-
-stage('shape the links with the tension slider: curves on the canvas, a new step', async (t) => {
+stage('shape the links with the tension slider: curves on the canvas, a new step', async () => {
     const p = state.page;
-    if (await routeMissing(t, 'POST', `/api/v1/designs/${state.designId}/shape`, 'link shaping')) return;
     await p.goto(`${state.base}/#/designs/${state.designId}`);
     await p.waitForFunction((id) => { const e = window.linkageStudio.editor; return e && String(e.id) === String(id) && e.motion && e.geometry; }, state.designId);
     const d0 = await design();
@@ -560,13 +587,7 @@ stage('depth layers: colours per layer with a legend toggle', async () => {
     assert.equal(await p.getAttribute('button.layer-toggle', 'aria-pressed'), 'true');
     await p.waitForTimeout(100);
     /* Layer 3's colour (foot, link-2) is on the canvas. */
-    const px = await editor(() => {
-        const c = document.querySelector('canvas.design-canvas');
-        const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
-        let n = 0;
-        for (let i = 0; i < d.length; i += 4) if (Math.abs(d[i] - 0xbe) < 10 && Math.abs(d[i + 1] - 0x18) < 10 && Math.abs(d[i + 2] - 0x5d) < 10) n++;
-        return n;
-    });
+    const px = await countPixels('canvas.design-canvas', ...around([0xbe, 0x18, 0x5d], 9));
     assert.ok(px > 30, `layer 3 drawn in its colour (${px} px)`);
     await shot('21-layers');
     await p.keyboard.press('l');
@@ -574,13 +595,10 @@ stage('depth layers: colours per layer with a legend toggle', async () => {
     assert.equal(await p.isVisible('.layer-legend'), false);
 });
 
-stage('a new design from a BVH file: chain, frames, preview', async (t) => {
+stage('a new design from a BVH file: chain, frames, preview', async () => {
     const p = state.page;
     const bvhPath = path.resolve(root, process.env.LK_SHARED || '../shared', 'data/bvh/cmu_13_26_wave_trimmed.bvh');
-    if (!fs.existsSync(bvhPath)) {
-        t.skip(`${bvhPath} is missing`);
-        return;
-    }
+    assert.ok(fs.existsSync(bvhPath), `${bvhPath} is missing (set LK_SHARED to the shared folder)`);
     const cur = await http('GET', `/api/v1/designs/${state.designId}`);
     const pid = cur.json.design.project;
     await p.goto(`${state.base}/#/projects/${pid}`);
@@ -596,17 +614,10 @@ stage('a new design from a BVH file: chain, frames, preview', async (t) => {
     await p.fill('input[name=frame-last]', '204');
     await p.dispatchEvent('input[name=frame-last]', 'change');
     await p.waitForFunction(() => /frames 133–204/.test(document.querySelector('.bvh-box').textContent));
-    const drawn = await editor(() => {
-        const c = document.querySelector('canvas.bvh-preview');
-        const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
-        let n = 0;
-        for (let i = 0; i < d.length; i += 4) if (Math.abs(d[i] - 0x25) < 12 && Math.abs(d[i + 1] - 0x63) < 12 && Math.abs(d[i + 2] - 0xeb) < 12) n++;
-        return n;
-    });
+    const drawn = await countPixels('canvas.bvh-preview', ...around([0x25, 0x63, 0xeb], 11));
     assert.ok(drawn > 50, `the chain is drawn in the preview (${drawn} px)`);
     await p.locator('canvas.bvh-preview').scrollIntoViewIfNeeded();
     await shot('22-bvh-preview');
-    if (await routeMissing(t, 'POST', `/api/v1/projects/${pid}/designs/bvh`, 'the BVH upload')) return;
     await p.fill('input[name=design-name]', 'Wave from BVH');
     await p.click('text=Create design');
     await p.waitForFunction(() => { const e = window.linkageStudio.editor; return e && e.motion && e.geometry && e.model.name === 'Wave from BVH'; });
@@ -629,13 +640,7 @@ stage('a multi-plane character in 3D: the Dragon orbits and animates', async () 
     await p.mouse.move(box.x + box.width / 2 + 120, box.y + box.height / 2 + 40, { steps: 5 });
     await p.mouse.up();
     /* Something is drawn: non-background pixels in the links' colours. */
-    const coloured = await p.evaluate(() => {
-        const c = document.querySelector('canvas.stage3d');
-        const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
-        let n = 0;
-        for (let i = 0; i < d.length; i += 4) if (d[i + 3] > 0 && d[i + 2] > 150 && d[i] < 100) n++;
-        return n;
-    });
+    const coloured = await countPixels('canvas.stage3d', [0, 0, 151, 1], [99, 255, 255, 255]);
     assert.ok(coloured > 200, `drawn link pixels: ${coloured}`);
     await shot('20-character-3d');
 });
@@ -685,6 +690,8 @@ stage('readable at 1280x800 and on a large monitor', async () => {
     assert.notEqual(ring, 'none');
 });
 
-test('the browser console stayed free of errors', { skip }, () => {
+test('the browser console stayed free of errors', () => {
+    assert.equal(missing, null, `not run: ${missing}`);
+    assert.ok(state.page, 'not run: the browser did not start');
     assert.deepEqual(state.errors, []);
 });
