@@ -20,6 +20,7 @@
 #include "lk/assembly.h"
 #include "lk/optimize.h"
 #include "lk/search.h"
+#include "lk/shape.h"
 #include "lk/solve.h"
 
 /* Largest document the readers accept, bytes. */
@@ -117,5 +118,26 @@ char *lk_io_base64_encode(const void *data, size_t n);
 /* Decode padded base64 `s` (no whitespace) into *out (caller frees) of *n bytes. 0, -1
  * when malformed, or LK_ENOMEM. */
 int lk_io_base64_decode(const char *s, unsigned char **out, size_t *n);
+
+/* ---------------------------------------------------------------- shaped links
+ * The "shape" fields of the document (server/io/shape_json.c). */
+
+/*
+ * Read the "shape" fields of the components of `a` into `s` (uninitialised): one link
+ * per component with a valid shape, pins resolved by id. A shape that names a pin not
+ * on its component, has fewer than two pins or a tangent count that differs is skipped
+ * (older or edited files still load; the part is then straight). Returns 0 or LK_ENOMEM.
+ */
+int lk_shape_read(struct lk_shape *s, const struct lk_assembly *a);
+
+/*
+ * Write `s` into the components' extra fields: "shape" on every shaped component,
+ * removed from the others. Returns 0 or LK_ENOMEM.
+ */
+int lk_shape_write(const struct lk_shape *s, struct lk_assembly *a);
+
+/* The "shape" field of one link as JSON text (caller frees), or NULL when out of memory.
+ */
+char *lk_shape_link_json(const struct lk_shape_link *l, const struct lk_assembly *a);
 
 #endif

@@ -148,25 +148,4 @@ int lk_shape_optimize(struct lk_shape *s, const struct lk_assembly *a,
                       const struct lk_motion *m, const struct lk_shape_options *o,
                       struct lk_shape_stats *before, struct lk_shape_stats *after);
 
-/* ---------------------------------------------------------------- file fields
- * (liblkio.a) */
-
-/*
- * Read the "shape" fields of the components of `a` into `s` (uninitialised): one link
- * per component with a valid shape, pins resolved by id. A shape that names a pin not
- * on its component, has fewer than two pins or a tangent count that differs is skipped
- * (older or edited files still load; the part is then straight). Returns 0 or LK_ENOMEM.
- */
-int lk_shape_read(struct lk_shape *s, const struct lk_assembly *a);
-
-/*
- * Write `s` into the components' extra fields: "shape" on every shaped component,
- * removed from the others. Returns 0 or LK_ENOMEM.
- */
-int lk_shape_write(const struct lk_shape *s, struct lk_assembly *a);
-
-/* The "shape" field of one link as JSON text (caller frees), or NULL when out of memory.
- */
-char *lk_shape_link_json(const struct lk_shape_link *l, const struct lk_assembly *a);
-
 #endif

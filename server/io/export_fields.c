@@ -10,6 +10,7 @@
 #include <string.h>
 
 #include "lk/export.h"
+#include "lk/io.h"
 #include "lk/shape.h"
 
 int lk_export_component_layer(const struct lk_component *c)

@@ -8,7 +8,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "lk/shape.h"
+#include "lk/io.h"
 
 #define SHAPE_KEY "shape"
 

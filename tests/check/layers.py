@@ -134,6 +134,10 @@ def object_symbols(root, build):
     objs = []
     for dirpath, _, names in os.walk(os.path.join(objdir, "server")):
         objs += [os.path.join(dirpath, n) for n in names if n.endswith(".o")]
+    # An object whose source is gone (a file moved or deleted since the last build) is
+    # not part of the tree.
+    objs = [o for o in objs
+            if os.path.exists(os.path.join(root, os.path.relpath(o, objdir)[:-2] + ".c"))]
     if not objs:
         return None
     res = subprocess.run(["nm", "-P", "-A"] + sorted(objs), capture_output=True, text=True)
