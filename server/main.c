@@ -205,7 +205,7 @@ static int self_test(void)
         failed++;
     }
     const char *deep = "{\"a\":[[\"]]]]\\\"\"]]}";
-    if (http_json_depth(deep, strlen(deep), 100) != 3) {
+    if (lk_io_json_depth(deep, strlen(deep), 100, NULL, NULL) != 3) {
         fprintf(stderr, "self-test: json depth: strings are not skipped\n");
         failed++;
     }

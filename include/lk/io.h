@@ -59,6 +59,16 @@ json_t *lk_io_motion_to_json(const struct lk_assembly *a, const struct lk_motion
 json_t *lk_io_parse(const char *text, size_t len, struct lk_error *err);
 
 /*
+ * Nesting depth of JSON text, from its brackets outside strings and without parsing, so
+ * that a document nested deeper than `limit` is refused before jansson builds it (the
+ * one such scan: lk_io_parse() and the daemon's body parser use it). Counting stops at
+ * the first bracket past `limit`: the result is the deepest nesting, at most limit + 1,
+ * and when it is over `limit`, `*line` and `*col` (either may be NULL) locate that
+ * bracket, from 1.
+ */
+int lk_io_json_depth(const char *text, size_t len, int limit, int *line, int *col);
+
+/*
  * Out-of-memory tracking for jansson, whose setters fail quietly: when an allocation
  * fails inside json_object_set_new(), json_array_append_new() or a constructor, the value
  * is simply left out of the document. lk_io_track_json() routes jansson's allocations

@@ -22,6 +22,8 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "lk/io.h"
+
 struct MHD_Connection;
 
 /* ------------------------------------------------------------------------------------ */
@@ -230,21 +232,18 @@ void http_json_mark(void);
 /* JSON bodies                                                                          */
 /* ------------------------------------------------------------------------------------ */
 
-/* Deepest nesting accepted in a request body (the assembly readers use the same). */
-#define HTTP_MAX_DEPTH 32
+/* Deepest nesting accepted in a request body: the assembly readers' limit. */
+#define HTTP_MAX_DEPTH LK_IO_MAX_DEPTH
 
 /*
  * Parse `len` bytes of `text` as a JSON object body: nesting at most HTTP_MAX_DEPTH
- * (checked on the raw text before parsing), duplicate keys, NUL characters, numbers
+ * (checked on the raw text before parsing, lk_io_json_depth()), duplicate keys, NUL characters, numbers
  * that overflow a double or a 64-bit integer, invalid UTF-8 and trailing garbage are
  * refused. Returns the object (caller decrefs) or NULL with `code` (static, e.g.
  * "duplicate_key") and `msg` filled; `code` "out_of_memory" is no fault of the text.
  */
 json_t *http_json_parse(const char *text, size_t len, const char **code, char *msg,
                         size_t msgn);
-
-/* Nesting depth of JSON text (strings skipped); stops counting past `cap`. */
-int http_json_depth(const char *text, size_t len, int cap);
 
 /*
  * Check the parsed body against `schema`: an object with every required member present

@@ -202,38 +202,10 @@ int http_parse_id(const char *s, int64_t *out)
 /* Parsing                                                                              */
 /* ------------------------------------------------------------------------------------ */
 
-int http_json_depth(const char *text, size_t len, int cap)
-{
-    int depth = 0, max = 0, in_str = 0;
-    for (size_t i = 0; i < len; i++) {
-        char c = text[i];
-        if (in_str) {
-            if (c == '\\')
-                i++;
-            else if (c == '"')
-                in_str = 0;
-            continue;
-        }
-        if (c == '"') {
-            in_str = 1;
-        } else if (c == '{' || c == '[') {
-            if (++depth > max) {
-                max = depth;
-                if (max > cap)
-                    return max;
-            }
-        } else if (c == '}' || c == ']') {
-            depth--;
-        }
-    }
-    return max;
-}
-
 json_t *http_json_parse(const char *text, size_t len, const char **code, char *msg,
                         size_t msgn)
 {
-    int depth = http_json_depth(text, len, HTTP_MAX_DEPTH);
-    if (depth > HTTP_MAX_DEPTH) {
+    if (lk_io_json_depth(text, len, HTTP_MAX_DEPTH, NULL, NULL) > HTTP_MAX_DEPTH) {
         *code = "too_deep";
         snprintf(msg, msgn, "JSON nesting is deeper than %d levels", HTTP_MAX_DEPTH);
         return NULL;

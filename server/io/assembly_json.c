@@ -87,19 +87,14 @@ unsigned long lk_io_json_failures(void)
 
 /* ---------------------------------------------------------------- parsing */
 
-/*
- * Nesting depth of JSON text, scanning brackets outside strings, so that a document
- * nested deeper than the limit is refused before jansson builds it. Returns the line of
- * the first bracket past `limit`, or 0.
- */
-static int too_deep(const char *text, size_t len, int limit, int *col)
+int lk_io_json_depth(const char *text, size_t len, int limit, int *line, int *col)
 {
-    int depth = 0, line = 1, in_str = 0;
+    int depth = 0, max = 0, ln = 1, in_str = 0;
     size_t line_start = 0;
     for (size_t i = 0; i < len; i++) {
         char ch = text[i];
         if (ch == '\n') {
-            line++;
+            ln++;
             line_start = i + 1;
         }
         if (in_str) {
@@ -112,14 +107,17 @@ static int too_deep(const char *text, size_t len, int limit, int *col)
         if (ch == '"')
             in_str = 1;
         else if (ch == '[' || ch == '{') {
-            if (++depth > limit) {
-                *col = (int)(i - line_start) + 1;
-                return line;
+            if (++depth > max && (max = depth) > limit) {
+                if (line)
+                    *line = ln;
+                if (col)
+                    *col = (int)(i - line_start) + 1;
+                return max;
             }
         } else if (ch == ']' || ch == '}')
             depth--;
     }
-    return 0;
+    return max;
 }
 
 json_t *lk_io_parse(const char *text, size_t len, struct lk_error *err)
@@ -130,8 +128,8 @@ json_t *lk_io_parse(const char *text, size_t len, struct lk_error *err)
                      LK_IO_MAX_DOCUMENT);
         return NULL;
     }
-    int col = 0, line = too_deep(text, len, LK_IO_MAX_DEPTH, &col);
-    if (line) {
+    int line = 0, col = 0;
+    if (lk_io_json_depth(text, len, LK_IO_MAX_DEPTH, &line, &col) > LK_IO_MAX_DEPTH) {
         lk_error_set(err, LK_EFORMAT, -1, "$",
                      "line %d, column %d: nesting deeper than %d levels", line, col,
                      LK_IO_MAX_DEPTH);

@@ -186,7 +186,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     char msg[200];
     msg[0] = 'x';
     json_t *body = http_json_parse((const char *)data, size, &code, msg, sizeof msg);
-    int depth = http_json_depth((const char *)data, size, HTTP_MAX_DEPTH);
+    int depth = lk_io_json_depth((const char *)data, size, HTTP_MAX_DEPTH, NULL, NULL);
     if (!body) {
         int known = 0;
         for (size_t i = 0; code && i < sizeof codes / sizeof codes[0]; i++)
