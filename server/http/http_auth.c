@@ -17,7 +17,6 @@
  */
 #include <argon2.h>
 #include <errno.h>
-#include <microhttpd.h>
 #include <semaphore.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -26,6 +25,7 @@
 #include <time.h>
 
 #include "http/handlers.h"
+#include "http/http_rate.h"
 #include "store/store.h"
 
 #define ARGON_T    2
@@ -54,7 +54,7 @@ static void clear_cookie(struct http_request *rq)
 {
     char cookie[96];
     snprintf(cookie, sizeof cookie, COOKIE "=" COOKIE_ATTRS "%s; Max-Age=0", cookie_secure);
-    http_add_header(rq, MHD_HTTP_HEADER_SET_COOKIE, cookie);
+    http_add_header(rq, "Set-Cookie", cookie);
 }
 
 static int64_t now_s(void)
@@ -159,6 +159,29 @@ static int new_secret(const char *prefix, char *out, size_t n)
     return 0;
 }
 
+#define SECRET_MAX 64
+
+/*
+ * A new token of `kind` ("lks_..." for a session, "lkt_..." for an API token) for
+ * `user`: the secret into `secret` (SECRET_MAX bytes), only its SHA-256 into the store,
+ * valid for `lifetime` seconds from now and `idle` seconds without use. 0, or the 500
+ * answered.
+ */
+static int issue_token(struct http_request *rq, int64_t user, enum store_token_kind kind,
+                       const char *name, int64_t lifetime, int64_t idle, char *secret,
+                       struct store_token *t)
+{
+    int session = kind == STORE_TOKEN_SESSION;
+    uint8_t h[32];
+    int64_t now = now_s();
+    if (new_secret(session ? "lks_" : "lkt_", secret, SECRET_MAX) != 0)
+        return http_internal(rq, "random");
+    store_sha256(secret, strlen(secret), h);
+    if (store_token_create(user, kind, name, h, now, now + lifetime, idle, t) != STORE_OK)
+        return http_internal(rq, session ? "session create" : "token create");
+    return 0;
+}
+
 static json_t *user_json(const struct store_user *u)
 {
     return json_pack("{s:o, s:s, s:s, s:o}", "id", http_id_json(u->id), "email", u->email,
@@ -176,13 +199,13 @@ static json_t *token_json(const struct store_token *t)
 
 static int unauthenticated(struct http_request *rq, const char *code, const char *msg)
 {
-    http_add_header(rq, MHD_HTTP_HEADER_WWW_AUTHENTICATE, "Bearer realm=\"linkaged\"");
+    http_add_header(rq, "WWW-Authenticate", "Bearer realm=\"linkaged\"");
     return http_error(rq, 401, code, "%s", msg);
 }
 
 int http_authenticate(struct http_request *rq)
 {
-    const char *authz = http_header(rq, MHD_HTTP_HEADER_AUTHORIZATION);
+    const char *authz = http_header(rq, "Authorization");
     const char *tok = NULL;
     if (authz) {
         if (strncasecmp(authz, "Bearer ", 7) != 0)
@@ -193,7 +216,7 @@ int http_authenticate(struct http_request *rq)
             tok++;
         rq->cred = HTTP_CRED_BEARER;
     } else {
-        tok = MHD_lookup_connection_value(rq->conn, MHD_COOKIE_KIND, COOKIE);
+        tok = http_cookie(rq, COOKIE);
         rq->cred = tok ? HTTP_CRED_COOKIE : HTTP_CRED_NONE;
     }
     if (!tok || !*tok)
@@ -245,6 +268,14 @@ int http_normalise_email(const char *in, char *out, size_t n)
     return 0;
 }
 
+int http_body_email(struct http_request *rq, char *out, size_t n)
+{
+    if (http_normalise_email(json_string_value(http_body(rq, "email")), out, n) != 0)
+        return http_error_field(rq, 422, "invalid_field", "email",
+                                "'email' is not an email address");
+    return 0;
+}
+
 static int check_password(struct http_request *rq, const char *pw)
 {
     size_t n = strlen(pw);
@@ -263,14 +294,10 @@ static int check_password(struct http_request *rq, const char *pw)
 
 int http_h_user_create(struct http_request *rq)
 {
-    const char *email_in = json_string_value(http_body(rq, "email"));
     const char *pw = json_string_value(http_body(rq, "password"));
     const char *name = json_string_value(http_body(rq, "name"));
     char email[STORE_EMAIL_MAX + 1];
-    if (http_normalise_email(email_in, email, sizeof email) != 0)
-        return http_error_field(rq, 422, "invalid_field", "email",
-                                "'email' is not an email address");
-    if (check_password(rq, pw) != 0 ||
+    if (http_body_email(rq, email, sizeof email) != 0 || check_password(rq, pw) != 0 ||
         http_check_string(rq, "name", name, 1, STORE_NAME_MAX) != 0)
         return rq->status;
 
@@ -294,12 +321,10 @@ int http_h_user_create(struct http_request *rq)
 
 int http_h_session_create(struct http_request *rq)
 {
-    const char *email_in = json_string_value(http_body(rq, "email"));
     const char *pw = json_string_value(http_body(rq, "password"));
     char email[STORE_EMAIL_MAX + 1];
-    if (http_normalise_email(email_in, email, sizeof email) != 0)
-        return http_error_field(rq, 422, "invalid_field", "email",
-                                "'email' is not an email address");
+    if (http_body_email(rq, email, sizeof email) != 0)
+        return rq->status;
     if (strlen(pw) > PASSWORD_MAX)
         return http_error_field(rq, 422, "invalid_field", "password",
                                 "'password' must be at most %d bytes", PASSWORD_MAX);
@@ -322,21 +347,16 @@ int http_h_session_create(struct http_request *rq)
     }
     http_rate_reset("signin-email", email, &limit_email);
 
-    char secret[64];
-    uint8_t h[32];
+    char secret[SECRET_MAX];
     struct store_token t;
-    int64_t now = now_s();
-    if (new_secret("lks_", secret, sizeof secret) != 0)
-        return http_internal(rq, "random");
-    store_sha256(secret, strlen(secret), h);
-    if (store_token_create(u.id, STORE_TOKEN_SESSION, "session", h, now,
-                           now + SESSION_MAX, SESSION_IDLE, &t) != STORE_OK)
-        return http_internal(rq, "session create");
+    if (issue_token(rq, u.id, STORE_TOKEN_SESSION, "session", SESSION_MAX, SESSION_IDLE,
+                    secret, &t) != 0)
+        return rq->status;
     rq->user_id = u.id;
     char cookie[192];
     snprintf(cookie, sizeof cookie, COOKIE "=%s" COOKIE_ATTRS "%s; Max-Age=%d", secret,
              cookie_secure, SESSION_MAX);
-    http_add_header(rq, MHD_HTTP_HEADER_SET_COOKIE, cookie);
+    http_add_header(rq, "Set-Cookie", cookie);
     return http_json(rq, 200,
                      json_pack("{s:o, s:s, s:o}", "user", user_json(&u), "token", secret,
                                "expires_at", http_time_json(t.expires_at)));
@@ -379,34 +399,25 @@ int http_h_token_create(struct http_request *rq)
         return http_error_field(rq, 422, "invalid_field", "expires_in_days",
                                 "'expires_in_days' must be between 1 and %d",
                                 API_MAX_DAYS);
-    char secret[64];
-    uint8_t h[32];
+    char secret[SECRET_MAX];
     struct store_token t;
-    int64_t now = now_s();
-    if (new_secret("lkt_", secret, sizeof secret) != 0)
-        return http_internal(rq, "random");
-    store_sha256(secret, strlen(secret), h);
-    if (store_token_create(rq->user_id, STORE_TOKEN_API, name, h, now, now + days * 86400,
-                           API_IDLE, &t) != STORE_OK)
-        return http_internal(rq, "token create");
+    if (issue_token(rq, rq->user_id, STORE_TOKEN_API, name, days * 86400, API_IDLE, secret,
+                    &t) != 0)
+        return rq->status;
     return http_json(
         rq, 201, json_pack("{s:o, s:s}", "api_token", token_json(&t), "token", secret));
 }
 
 static int add_token(void *ctx, const struct store_token *t)
 {
-    json_array_append_new(ctx, token_json(t));
-    return 0;
+    return json_array_append_new(ctx, token_json(t));
 }
 
 int http_h_token_list(struct http_request *rq)
 {
     json_t *list = json_array();
-    if (!list || store_token_list(rq->user_id, now_s(), add_token, list) != STORE_OK) {
-        json_decref(list);
-        return http_internal(rq, "token list");
-    }
-    return http_json(rq, 200, json_pack("{s:o}", "tokens", list));
+    int rc = store_token_list(rq->user_id, now_s(), add_token, list);
+    return http_list(rq, "tokens", list, rc, "token list");
 }
 
 int http_h_token_delete(struct http_request *rq)

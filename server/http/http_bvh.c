@@ -11,6 +11,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "http/handlers.h"
 #include "http/http_designs.h"
 #include "lk/bvh.h"
 #include "lk/io.h"
@@ -94,20 +95,9 @@ static int import_options(struct http_request *rq, struct lk_bvh_import_options 
 
 int http_h_design_bvh(struct http_request *rq)
 {
-    int64_t pid;
-    if (http_param_id(rq, "project", "project", &pid) != 0)
-        return rq->status;
     struct store_project p;
-    int rc = store_project_get(pid, rq->user_id, &p);
-    if (rc == STORE_NOTFOUND)
-        return http_error(rq, 404, "not_found", "project '%lld' not found",
-                          (long long)pid);
-    if (rc != STORE_OK)
-        return http_internal(rq, "project get");
-    if (p.role < STORE_EDITOR)
-        return http_forbidden(rq, "editor");
-    const char *name = json_string_value(http_body(rq, "name"));
-    if (http_check_string(rq, "name", name, 1, STORE_NAME_MAX) != 0)
+    const char *name;
+    if (http_design_new_in(rq, &p, &name) != 0)
         return rq->status;
     struct lk_bvh_import_options opt;
     const char *names[CHAIN_MAX];
@@ -121,7 +111,7 @@ int http_h_design_bvh(struct http_request *rq)
     struct lk_bvh b;
     struct lk_error err;
     lk_error_clear(&err);
-    rc = lk_bvh_parse(bvh, len, &b, &err);
+    int rc = lk_bvh_parse(bvh, len, &b, &err);
     if (rc == LK_ENOMEM)
         return http_internal(rq, "bvh parse");
     if (rc != 0)

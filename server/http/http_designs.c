@@ -1,14 +1,15 @@
 /*
  * Design sessions over HTTP: create a design from an input assembly, read it and its
- * step tree, simulate the current step, move the current step (undo, redo, branch) and
- * export it. Handlers translate JSON to the core's structs with lk/io.h and back; the
- * core itself knows nothing of HTTP.
+ * step tree, simulate the current step, move the current step (undo, redo, branch),
+ * export it, search candidate links and commit one. Handlers translate JSON to the
+ * core's structs with lk/io.h and back; the core itself knows nothing of HTTP.
  *
  * Concurrency: every change names the design version it was based on (the "version"
  * field or If-Match); the store compares it in the same UPDATE that bumps it, so of two
  * clients on one version one wins and the other gets 409 with the current design.
  *
- * Access: members read, editors change; outside the team the design does not exist.
+ * Access: members read, editors change; outside the team the design does not exist
+ * (http_access.h).
  *
  * The simulation of a step is cached by step id (steps never change): a small LRU of
  * serialised motion documents guarded by a mutex.
@@ -20,13 +21,294 @@
 #include <unistd.h>
 
 #include "http/handlers.h"
+#include "http/http_access.h"
 #include "http/http_designs.h"
+#include "http/http_rate.h"
 #include "lk/candidates.h"
 #include "lk/fab.h"
 #include "lk/io.h"
 #include "lk/search.h"
 #include "lk/solve.h"
 #include "store/store.h"
+
+/* ------------------------------------------------------------------------------------ */
+/* The design answer                                                                    */
+/* ------------------------------------------------------------------------------------ */
+
+/* The design's summary fields (no assembly). */
+static json_t *design_brief(const struct store_design *d)
+{
+    json_t *o = json_pack(
+        "{s:o, s:o, s:s, s:I, s:o, s:o, s:o, s:o, s:o}", "id", http_id_json(d->id),
+        "project", http_id_json(d->project_id), "name", d->name, "version",
+        (json_int_t)d->version, "step", http_id_json(d->current_step), "root_step",
+        http_id_json(d->root_step), "created_at", http_time_json(d->created_at),
+        "updated_at", http_time_json(d->updated_at), "created_by",
+        http_id_json(d->created_by));
+    if (o && d->role != STORE_ROLE_NONE)
+        json_object_set_new(o, "role", json_string(store_role_name(d->role)));
+    return o;
+}
+
+/*
+ * The design with its current step's assembly and remaining motors (new reference), or
+ * NULL on a store failure or out of memory.
+ */
+static json_t *design_full(const struct store_design *d)
+{
+    struct store_step s;
+    if (store_step_get(d->id, d->current_step, 1, &s) != STORE_OK)
+        return NULL;
+    json_t *o = design_brief(d);
+    json_t *asm_doc = json_loads(s.assembly, JSON_REJECT_DUPLICATES, NULL);
+    json_t *motors = json_loads(s.motors_remaining, 0, NULL);
+    json_t *summary = json_loads(s.summary, 0, NULL);
+    if (!o || !asm_doc || !motors || !summary) {
+        json_decref(o);
+        json_decref(asm_doc);
+        json_decref(motors);
+        json_decref(summary);
+        store_step_release(&s);
+        return NULL;
+    }
+    json_object_set_new(o, "step_kind", json_string(s.kind));
+    json_object_set_new(o, "step_summary", summary);
+    json_object_set_new(o, "assembly", asm_doc);
+    json_object_set_new(o, "motors_remaining", motors);
+    store_step_release(&s);
+    return o;
+}
+
+void http_design_etag(struct http_request *rq, int64_t version)
+{
+    char etag[32];
+    snprintf(etag, sizeof etag, "\"%lld\"", (long long)version);
+    http_add_header(rq, "ETag", etag);
+}
+
+int http_design_answer(struct http_request *rq, int status, const struct store_design *d)
+{
+    json_t *full = design_full(d);
+    if (!full)
+        return http_internal(rq, "design view");
+    http_design_etag(rq, d->version);
+    return http_json(rq, status, json_pack("{s:o}", "design", full));
+}
+
+int http_design_stale(struct http_request *rq, const struct store_design *d,
+                      int64_t version)
+{
+    json_t *full = design_full(d);
+    if (!full)
+        return http_internal(rq, "design view");
+    http_error_field(rq, 409, "stale_version", "version",
+                     "version %lld is stale: the design is at version %lld",
+                     (long long)version, (long long)d->version);
+    json_object_set_new(rq->resp, "design", full);
+    http_design_etag(rq, d->version);
+    return 409;
+}
+
+/* ------------------------------------------------------------------------------------ */
+/* Changes                                                                              */
+/* ------------------------------------------------------------------------------------ */
+
+/* The "version" member, else If-Match ("5", W/"5" or 5). */
+int http_design_base_version(struct http_request *rq, int64_t *out)
+{
+    json_t *v = http_body(rq, "version");
+    if (v) {
+        *out = (int64_t)json_integer_value(v);
+        return 0;
+    }
+    const char *im = http_header(rq, "If-Match");
+    if (!im)
+        return http_error_field(rq, 428, "version_required", "version",
+                                "give the design version this change is based on, as "
+                                "'version' or If-Match");
+    char buf[32];
+    if (strncmp(im, "W/", 2) == 0)
+        im += 2;
+    size_t n = strlen(im);
+    if (n >= 2 && im[0] == '"' && im[n - 1] == '"') {
+        im++;
+        n -= 2;
+    }
+    if (n == 0 || n >= sizeof buf)
+        goto bad;
+    memcpy(buf, im, n);
+    buf[n] = '\0';
+    if (http_parse_id(buf, out) == 0)
+        return 0;
+bad:
+    return http_error_field(rq, 400, "invalid_field", "If-Match",
+                            "If-Match must hold a design version such as \"3\"");
+}
+
+int http_design_current(struct http_request *rq, const struct store_design *d,
+                        struct lk_assembly *a)
+{
+    struct store_step s;
+    if (store_step_get(d->id, d->current_step, 1, &s) != STORE_OK)
+        return http_internal(rq, "step get");
+    struct lk_error err;
+    lk_error_clear(&err);
+    int rc = lk_io_read_assembly(s.assembly, strlen(s.assembly), a, &err);
+    store_step_release(&s);
+    if (rc != 0)
+        return http_internal(rq, "stored assembly unreadable");
+    return 0;
+}
+
+int http_design_component(struct http_request *rq, const struct lk_assembly *a,
+                          const char *field, const char *id, int *out)
+{
+    *out = -1;
+    if (!id)
+        return 0;
+    *out = lk_assembly_find_component(a, id);
+    if (*out < 0)
+        return http_error_field(rq, 422, "invalid_field", field,
+                                "'%s': no component '%s' in the current step", field, id);
+    return 0;
+}
+
+char *http_design_joint_motors(const struct lk_assembly *a)
+{
+    json_t *arr = json_array();
+    for (int i = 0; arr && i < a->n_motors; i++)
+        if (a->motors[i].kind == LK_MOTOR_ANGLES)
+            json_array_append_new(arr, json_string(a->motors[i].id));
+    char *text = arr ? json_dumps(arr, JSON_COMPACT) : NULL;
+    json_decref(arr);
+    return text;
+}
+
+int http_design_new_in(struct http_request *rq, struct store_project *p, const char **name)
+{
+    if (http_project_load(rq, p) != 0 || http_require_role(rq, p->role, STORE_EDITOR) != 0)
+        return rq->status;
+    *name = json_string_value(http_body(rq, "name"));
+    return http_check_string(rq, "name", *name, 1, STORE_NAME_MAX);
+}
+
+int http_design_create_from(struct http_request *rq, const struct store_project *p,
+                            const char *name, struct lk_assembly *a, json_t *summary_extra)
+{
+    json_t *doc = lk_io_assembly_to_json(a);
+    char *text = doc ? json_dumps(doc, JSON_COMPACT) : NULL;
+    char *motors = http_design_joint_motors(a);
+    json_t *summary =
+        json_pack("{s:i, s:i, s:i, s:i}", "components", a->n_comps, "pins", a->n_pins,
+                  "motors", a->n_motors, "joint_motors", lk_assembly_joint_motors(a));
+    if (summary && summary_extra)
+        json_object_update(summary, summary_extra);
+    json_decref(summary_extra);
+    char *stext = summary ? json_dumps(summary, JSON_COMPACT) : NULL;
+    json_decref(summary);
+    json_decref(doc);
+    lk_assembly_release(a);
+    if (!text || !motors || !stext || http_json_incomplete()) {
+        free(text);
+        free(motors);
+        free(stext);
+        return http_internal(rq, "assembly write");
+    }
+    struct store_design d;
+    int rc = store_design_create(p->id, rq->user_id, name, text, motors, stext, &d);
+    free(text);
+    free(motors);
+    free(stext);
+    if (rc != STORE_OK)
+        return http_internal(rq, "design create");
+    d.role = p->role;
+    return http_design_answer(rq, 201, &d);
+}
+
+int http_design_add_step(struct http_request *rq, struct store_design *d, int64_t version,
+                         const char *kind, const struct lk_assembly *a, json_t *summary)
+{
+    json_t *doc = lk_io_assembly_to_json(a);
+    char *text = doc ? json_dumps(doc, JSON_COMPACT) : NULL;
+    char *motors = http_design_joint_motors(a);
+    char *stext = summary ? json_dumps(summary, JSON_COMPACT) : NULL;
+    json_decref(doc);
+    json_decref(summary);
+    int rc = STORE_ERROR;
+    int64_t step = 0;
+    enum store_role role = d->role;
+    if (text && motors && stext && !http_json_incomplete())
+        rc = store_step_add(d->id, version, d->current_step, kind, text, motors, stext,
+                            rq->user_id, d, &step);
+    free(text);
+    free(motors);
+    free(stext);
+    d->role = role;
+    if (rc == STORE_CONFLICT)
+        return http_design_stale(rq, d, version);
+    if (rc != STORE_OK)
+        return http_internal(rq, "step add");
+    return http_design_answer(rq, 201, d);
+}
+
+/* "assembly.pins[2].b" from the reader's "$.pins[2].b". */
+static void field_path(const struct lk_error *err, char *buf, size_t n)
+{
+    const char *p = err->path;
+    if (p[0] == '$')
+        p++;
+    snprintf(buf, n, "assembly%s", p);
+}
+
+/* ------------------------------------------------------------------------------------ */
+/* Handlers                                                                             */
+/* ------------------------------------------------------------------------------------ */
+
+int http_h_design_create(struct http_request *rq)
+{
+    struct store_project p;
+    const char *name;
+    if (http_design_new_in(rq, &p, &name) != 0)
+        return rq->status;
+
+    struct lk_assembly a;
+    struct lk_error err;
+    lk_error_clear(&err);
+    int rc = lk_io_assembly_from_json(http_body(rq, "assembly"), &a, &err);
+    if (rc == LK_ENOMEM)
+        return http_internal(rq, "assembly read");
+    if (rc != 0) {
+        char field[128];
+        field_path(&err, field, sizeof field);
+        return http_error_field(rq, 422, "invalid_assembly", field, "%s%s%s",
+                                err.path[0] ? err.path : "", err.path[0] ? ": " : "",
+                                err.text[0] ? err.text : lk_strerror(rc));
+    }
+    return http_design_create_from(rq, &p, name, &a, NULL);
+}
+
+static int add_design(void *ctx, const struct store_design *d)
+{
+    return json_array_append_new(ctx, design_brief(d));
+}
+
+int http_h_design_list(struct http_request *rq)
+{
+    struct store_project p;
+    if (http_project_load(rq, &p) != 0)
+        return rq->status;
+    json_t *list = json_array();
+    int rc = store_design_list(p.id, add_design, list);
+    return http_list(rq, "designs", list, rc, "design list");
+}
+
+int http_h_design_get(struct http_request *rq)
+{
+    struct store_design d;
+    if (http_design_load(rq, &d) != 0)
+        return rq->status;
+    return http_design_answer(rq, 200, &d);
+}
 
 /* ------------------------------------------------------------------------------------ */
 /* Motion cache                                                                         */
@@ -97,7 +379,6 @@ static void motion_put(int64_t step, const char *text, size_t len)
 }
 
 /* Free the cache at shutdown. */
-void http_designs_release(void);
 void http_designs_release(void)
 {
     pthread_mutex_lock(&motion_lock);
@@ -109,288 +390,28 @@ void http_designs_release(void)
 }
 
 /* ------------------------------------------------------------------------------------ */
-/* Helpers                                                                              */
+/* The handler                                                                          */
 /* ------------------------------------------------------------------------------------ */
-
-static int load_design(struct http_request *rq, struct store_design *d)
-{
-    int64_t id;
-    if (http_param_id(rq, "design", "design", &id) != 0)
-        return rq->status;
-    int rc = store_design_get(id, rq->user_id, d);
-    if (rc == STORE_NOTFOUND)
-        return http_error(rq, 404, "not_found", "design '%lld' not found", (long long)id);
-    if (rc != STORE_OK)
-        return http_internal(rq, "design get");
-    return 0;
-}
-
-/* The design's summary fields (no assembly). */
-static json_t *design_brief(const struct store_design *d)
-{
-    json_t *o = json_pack(
-        "{s:o, s:o, s:s, s:I, s:o, s:o, s:o, s:o, s:o}", "id", http_id_json(d->id),
-        "project", http_id_json(d->project_id), "name", d->name, "version",
-        (json_int_t)d->version, "step", http_id_json(d->current_step), "root_step",
-        http_id_json(d->root_step), "created_at", http_time_json(d->created_at),
-        "updated_at", http_time_json(d->updated_at), "created_by",
-        http_id_json(d->created_by));
-    if (o && d->role != STORE_ROLE_NONE)
-        json_object_set_new(o, "role", json_string(store_role_name(d->role)));
-    return o;
-}
-
-/*
- * The design with its current step's assembly and remaining motors (new reference), or
- * NULL on a store failure or out of memory.
- */
-static json_t *design_full(const struct store_design *d)
-{
-    struct store_step s;
-    if (store_step_get(d->id, d->current_step, 1, &s) != STORE_OK)
-        return NULL;
-    json_t *o = design_brief(d);
-    json_t *asm_doc = json_loads(s.assembly, JSON_REJECT_DUPLICATES, NULL);
-    json_t *motors = json_loads(s.motors_remaining, 0, NULL);
-    json_t *summary = json_loads(s.summary, 0, NULL);
-    if (!o || !asm_doc || !motors || !summary) {
-        json_decref(o);
-        json_decref(asm_doc);
-        json_decref(motors);
-        json_decref(summary);
-        store_step_release(&s);
-        return NULL;
-    }
-    json_object_set_new(o, "step_kind", json_string(s.kind));
-    json_object_set_new(o, "step_summary", summary);
-    json_object_set_new(o, "assembly", asm_doc);
-    json_object_set_new(o, "motors_remaining", motors);
-    store_step_release(&s);
-    return o;
-}
-
-static void set_etag(struct http_request *rq, int64_t version)
-{
-    char etag[32];
-    snprintf(etag, sizeof etag, "\"%lld\"", (long long)version);
-    http_add_header(rq, "ETag", etag);
-}
-
-static int answer_design(struct http_request *rq, int status,
-                         const struct store_design *d)
-{
-    json_t *full = design_full(d);
-    if (!full)
-        return http_internal(rq, "design view");
-    set_etag(rq, d->version);
-    return http_json(rq, status, json_pack("{s:o}", "design", full));
-}
-
-/* 409 with the design as it is now. */
-static int answer_stale(struct http_request *rq, const struct store_design *d,
-                        int64_t version)
-{
-    json_t *full = design_full(d);
-    if (!full)
-        return http_internal(rq, "design view");
-    http_error_field(rq, 409, "stale_version", "version",
-                     "version %lld is stale: the design is at version %lld",
-                     (long long)version, (long long)d->version);
-    json_object_set_new(rq->resp, "design", full);
-    set_etag(rq, d->version);
-    return 409;
-}
-
-/*
- * The version a change is based on: the "version" member, else If-Match ("5", W/"5" or
- * 5). Returns 0, or answers 428 / 400 and returns -1.
- */
-static int base_version(struct http_request *rq, int64_t *out)
-{
-    json_t *v = http_body(rq, "version");
-    if (v) {
-        *out = (int64_t)json_integer_value(v);
-        return 0;
-    }
-    const char *im = http_header(rq, "If-Match");
-    if (!im)
-        return http_error_field(rq, 428, "version_required", "version",
-                                "give the design version this change is based on, as "
-                                "'version' or If-Match");
-    char buf[32];
-    if (strncmp(im, "W/", 2) == 0)
-        im += 2;
-    size_t n = strlen(im);
-    if (n >= 2 && im[0] == '"' && im[n - 1] == '"') {
-        im++;
-        n -= 2;
-    }
-    if (n == 0 || n >= sizeof buf)
-        goto bad;
-    memcpy(buf, im, n);
-    buf[n] = '\0';
-    if (http_parse_id(buf, out) == 0)
-        return 0;
-bad:
-    return http_error_field(rq, 400, "invalid_field", "If-Match",
-                            "If-Match must hold a design version such as \"3\"");
-}
-
-/* JSON array text of the ids of the joint motors of `a` (caller frees), or NULL. */
-static char *joint_motors(const struct lk_assembly *a)
-{
-    json_t *arr = json_array();
-    for (int i = 0; arr && i < a->n_motors; i++)
-        if (a->motors[i].kind == LK_MOTOR_ANGLES)
-            json_array_append_new(arr, json_string(a->motors[i].id));
-    char *text = arr ? json_dumps(arr, JSON_COMPACT) : NULL;
-    json_decref(arr);
-    return text;
-}
-
-/* "assembly.pins[2].b" from the reader's "$.pins[2].b". */
-static void field_path(const struct lk_error *err, char *buf, size_t n)
-{
-    const char *p = err->path;
-    if (p[0] == '$')
-        p++;
-    snprintf(buf, n, "assembly%s", p);
-}
-
-/* ------------------------------------------------------------------------------------ */
-/* Handlers                                                                             */
-/* ------------------------------------------------------------------------------------ */
-
-int http_h_design_create(struct http_request *rq)
-{
-    int64_t pid;
-    if (http_param_id(rq, "project", "project", &pid) != 0)
-        return rq->status;
-    struct store_project p;
-    int rc = store_project_get(pid, rq->user_id, &p);
-    if (rc == STORE_NOTFOUND)
-        return http_error(rq, 404, "not_found", "project '%lld' not found",
-                          (long long)pid);
-    if (rc != STORE_OK)
-        return http_internal(rq, "project get");
-    if (p.role < STORE_EDITOR)
-        return http_forbidden(rq, "editor");
-    const char *name = json_string_value(http_body(rq, "name"));
-    if (http_check_string(rq, "name", name, 1, STORE_NAME_MAX) != 0)
-        return rq->status;
-
-    struct lk_assembly a;
-    struct lk_error err;
-    lk_error_clear(&err);
-    rc = lk_io_assembly_from_json(http_body(rq, "assembly"), &a, &err);
-    if (rc == LK_ENOMEM)
-        return http_internal(rq, "assembly read");
-    if (rc != 0) {
-        char field[128];
-        field_path(&err, field, sizeof field);
-        return http_error_field(rq, 422, "invalid_assembly", field, "%s%s%s",
-                                err.path[0] ? err.path : "", err.path[0] ? ": " : "",
-                                err.text[0] ? err.text : lk_strerror(rc));
-    }
-    return http_design_create_from(rq, &p, name, &a, NULL);
-}
-
-int http_design_create_from(struct http_request *rq, const struct store_project *p,
-                            const char *name, struct lk_assembly *a, json_t *summary_extra)
-{
-    json_t *doc = lk_io_assembly_to_json(a);
-    char *text = doc ? json_dumps(doc, JSON_COMPACT) : NULL;
-    char *motors = joint_motors(a);
-    json_t *summary =
-        json_pack("{s:i, s:i, s:i, s:i}", "components", a->n_comps, "pins", a->n_pins,
-                  "motors", a->n_motors, "joint_motors", lk_assembly_joint_motors(a));
-    if (summary && summary_extra)
-        json_object_update(summary, summary_extra);
-    json_decref(summary_extra);
-    char *stext = summary ? json_dumps(summary, JSON_COMPACT) : NULL;
-    json_decref(summary);
-    json_decref(doc);
-    lk_assembly_release(a);
-    if (!text || !motors || !stext || http_json_incomplete()) {
-        free(text);
-        free(motors);
-        free(stext);
-        return http_internal(rq, "assembly write");
-    }
-    struct store_design d;
-    int rc = store_design_create(p->id, rq->user_id, name, text, motors, stext, &d);
-    free(text);
-    free(motors);
-    free(stext);
-    if (rc != STORE_OK)
-        return http_internal(rq, "design create");
-    d.role = p->role;
-    return answer_design(rq, 201, &d);
-}
-
-static int add_design(void *ctx, const struct store_design *d)
-{
-    json_array_append_new(ctx, design_brief(d));
-    return 0;
-}
-
-int http_h_design_list(struct http_request *rq)
-{
-    int64_t pid;
-    if (http_param_id(rq, "project", "project", &pid) != 0)
-        return rq->status;
-    struct store_project p;
-    int rc = store_project_get(pid, rq->user_id, &p);
-    if (rc == STORE_NOTFOUND)
-        return http_error(rq, 404, "not_found", "project '%lld' not found",
-                          (long long)pid);
-    if (rc != STORE_OK)
-        return http_internal(rq, "project get");
-    json_t *list = json_array();
-    if (!list || store_design_list(p.id, add_design, list) != STORE_OK) {
-        json_decref(list);
-        return http_internal(rq, "design list");
-    }
-    return http_json(rq, 200, json_pack("{s:o}", "designs", list));
-}
-
-int http_h_design_get(struct http_request *rq)
-{
-    struct store_design d;
-    if (load_design(rq, &d) != 0)
-        return rq->status;
-    return answer_design(rq, 200, &d);
-}
 
 int http_h_design_motion(struct http_request *rq)
 {
     struct store_design d;
-    if (load_design(rq, &d) != 0)
+    if (http_design_load(rq, &d) != 0)
         return rq->status;
     size_t len = 0;
     char *cached = motion_get(d.current_step, &len);
-    if (cached) {
-        rq->status = 200;
-        rq->resp_text = cached;
-        rq->resp_len = len;
-        rq->content_type = "application/json";
-        return 200;
-    }
+    if (cached)
+        return http_take_text(rq, 200, "application/json", cached, len);
 
-    struct store_step s;
-    if (store_step_get(d.id, d.current_step, 1, &s) != STORE_OK)
-        return http_internal(rq, "step get");
     struct lk_assembly a;
+    if (http_design_current(rq, &d, &a) != 0)
+        return rq->status;
     struct lk_error err;
     lk_error_clear(&err);
-    int rc = lk_io_read_assembly(s.assembly, strlen(s.assembly), &a, &err);
-    store_step_release(&s);
-    if (rc != 0)
-        return http_internal(rq, "stored assembly unreadable");
     struct lk_sim_options opt = {0, 0};
     struct lk_motion m;
     memset(&m, 0, sizeof m);
-    rc = lk_simulate(&a, &opt, &m, &err);
+    int rc = lk_simulate(&a, &opt, &m, &err);
     if (rc == LK_ENOMEM) {
         lk_assembly_release(&a);
         return http_internal(rq, "simulate");
@@ -413,11 +434,7 @@ int http_h_design_motion(struct http_request *rq)
         return http_internal(rq, "motion write");
     }
     motion_put(d.current_step, text, len);
-    rq->status = 200;
-    rq->resp_text = text;
-    rq->resp_len = len;
-    rq->content_type = "application/json";
-    return 200;
+    return http_take_text(rq, 200, "application/json", text, len);
 }
 
 static int add_step(void *ctx, const struct store_step *s)
@@ -439,14 +456,14 @@ static int add_step(void *ctx, const struct store_step *s)
 int http_h_design_steps(struct http_request *rq)
 {
     struct store_design d;
-    if (load_design(rq, &d) != 0)
+    if (http_design_load(rq, &d) != 0)
         return rq->status;
     json_t *list = json_array();
     if (!list || store_step_list(d.id, add_step, list) != STORE_OK) {
         json_decref(list);
         return http_internal(rq, "step list");
     }
-    set_etag(rq, d.version);
+    http_design_etag(rq, d.version);
     return http_json(rq, 200,
                      json_pack("{s:o, s:I, s:o, s:o, s:o}", "design", http_id_json(d.id),
                                "version", (json_int_t)d.version, "current",
@@ -457,12 +474,9 @@ int http_h_design_steps(struct http_request *rq)
 int http_h_design_checkout(struct http_request *rq)
 {
     struct store_design d;
-    if (load_design(rq, &d) != 0)
-        return rq->status;
-    if (d.role < STORE_EDITOR)
-        return http_forbidden(rq, "editor");
     int64_t version, step;
-    if (base_version(rq, &version) != 0)
+    if (http_design_load(rq, &d) != 0 || http_require_role(rq, d.role, STORE_EDITOR) != 0 ||
+        http_design_base_version(rq, &version) != 0)
         return rq->status;
     const char *sid = json_string_value(http_body(rq, "step"));
     if (http_parse_id(sid, &step) != 0)
@@ -474,10 +488,10 @@ int http_h_design_checkout(struct http_request *rq)
         return http_error_field(rq, 404, "not_found", "step",
                                 "step '%s' not found in this design", sid);
     if (rc == STORE_CONFLICT)
-        return answer_stale(rq, &d, version);
+        return http_design_stale(rq, &d, version);
     if (rc != STORE_OK)
         return http_internal(rq, "checkout");
-    return answer_design(rq, 200, &d);
+    return http_design_answer(rq, 200, &d);
 }
 
 /* A file name from a design name: letters, digits, '-', '_' and '.' kept. */
@@ -488,6 +502,17 @@ static void file_name(const char *name, char *out, size_t n)
         if (!((*c >= 'a' && *c <= 'z') || (*c >= 'A' && *c <= 'Z') ||
               (*c >= '0' && *c <= '9') || *c == '-' || *c == '_' || *c == '.'))
             *c = '-';
+}
+
+/* Content-Disposition: attachment, named after the design and step `step`, `ext`. */
+static void attachment(struct http_request *rq, const struct store_design *d, int64_t step,
+                       const char *ext)
+{
+    char fname[STORE_NAME_MAX + 1], disp[STORE_NAME_MAX + 64];
+    file_name(d->name, fname, sizeof fname);
+    snprintf(disp, sizeof disp, "attachment; filename=\"%s-step-%lld.%s\"", fname,
+             (long long)step, ext);
+    http_add_header(rq, "Content-Disposition", disp);
 }
 
 /* Fabrication files of a step (docs/FABRICATION.md): SVG, DXF or binary STL. Releases
@@ -511,22 +536,14 @@ static int export_parts(struct http_request *rq, const struct store_design *d, i
     if (rc)
         return http_error(rq, 422, "cannot_export", "%s", err.text);
     static const char *const types[] = {"image/svg+xml", "image/vnd.dxf", "model/stl"};
-    char fname[STORE_NAME_MAX + 1], disp[STORE_NAME_MAX + 64];
-    file_name(d->name, fname, sizeof fname);
-    snprintf(disp, sizeof disp, "attachment; filename=\"%s-step-%lld.%s\"", fname,
-             (long long)step, ext);
-    http_add_header(rq, "Content-Disposition", disp);
-    rq->status = 200;
-    rq->resp_text = buf;
-    rq->resp_len = len;
-    rq->content_type = types[fmt];
-    return 200;
+    attachment(rq, d, step, ext);
+    return http_take_text(rq, 200, types[fmt], buf, len);
 }
 
 int http_h_design_export(struct http_request *rq)
 {
     struct store_design d;
-    if (load_design(rq, &d) != 0)
+    if (http_design_load(rq, &d) != 0)
         return rq->status;
     const char *format = http_query(rq, "format");
     static const char *const fmts[] = {"svg", "dxf", "stl", "json"};
@@ -578,52 +595,22 @@ int http_h_design_export(struct http_request *rq)
     if (!text)
         return http_internal(rq, "export");
     size_t n = strlen(text);
-    char fname[STORE_NAME_MAX + 1];
-    file_name(d.name, fname, sizeof fname);
-    char disp[STORE_NAME_MAX + 64];
-    snprintf(disp, sizeof disp, "attachment; filename=\"%s-step-%lld.json\"", fname,
-             (long long)step);
-    http_add_header(rq, "Content-Disposition", disp);
-    rq->status = 200;
-    rq->resp_text = text;
-    rq->resp_len = n;
-    rq->content_type = "application/json";
     /* The document ends in a newline, like the CLI's files. */
     char *nl = realloc(text, n + 2);
     if (nl) {
-        nl[n] = '\n';
-        nl[n + 1] = '\0';
-        rq->resp_text = nl;
-        rq->resp_len = n + 1;
+        nl[n++] = '\n';
+        nl[n] = '\0';
+        text = nl;
     }
-    return 200;
+    attachment(rq, &d, step, "json");
+    return http_take_text(rq, 200, "application/json", text, n);
 }
-
-/* ------------------------------------------------------------------------------------ */
-/* Candidate search and commits                                                         */
-/* ------------------------------------------------------------------------------------ */
 
 /* Candidate searches per user: bursts of 20, then one every half second. */
 static const struct http_limit limit_search = {20, 0.5};
 
 #define SEARCH_COUNT_DEFAULT 6
 #define SEARCH_COUNT_MAX     32
-
-/* The current step's assembly into uninitialised `a`. 0 or the status answered. */
-static int load_current(struct http_request *rq, const struct store_design *d,
-                        struct lk_assembly *a)
-{
-    struct store_step s;
-    if (store_step_get(d->id, d->current_step, 1, &s) != STORE_OK)
-        return http_internal(rq, "step get");
-    struct lk_error err;
-    lk_error_clear(&err);
-    int rc = lk_io_read_assembly(s.assembly, strlen(s.assembly), a, &err);
-    store_step_release(&s);
-    if (rc != 0)
-        return http_internal(rq, "stored assembly unreadable");
-    return 0;
-}
 
 /* "thigh-joint, shin-joint" into `buf`. */
 static void motor_list(const struct lk_assembly *a, char *buf, size_t n)
@@ -633,21 +620,6 @@ static void motor_list(const struct lk_assembly *a, char *buf, size_t n)
     for (int i = 0; i < a->n_motors && k + 1 < n; i++)
         if (a->motors[i].kind == LK_MOTOR_ANGLES)
             k += (size_t)snprintf(buf + k, n - k, "%s%s", k ? ", " : "", a->motors[i].id);
-}
-
-/* Component named by body member `name` (NULL: absent -> -1). 0 or the status answered.
- */
-static int component_arg(struct http_request *rq, const struct lk_assembly *a,
-                         const char *field, const char *id, int *out)
-{
-    *out = -1;
-    if (!id)
-        return 0;
-    *out = lk_assembly_find_component(a, id);
-    if (*out < 0)
-        return http_error_field(rq, 422, "invalid_field", field,
-                                "'%s': no component '%s' in the current step", field, id);
-    return 0;
 }
 
 /* The joint motor named `id` of `a`. 0 or the status answered (422 naming `field`). */
@@ -679,10 +651,8 @@ static int search_threads(void)
 int http_h_design_candidates(struct http_request *rq)
 {
     struct store_design d;
-    if (load_design(rq, &d) != 0)
+    if (http_design_load(rq, &d) != 0 || http_require_role(rq, d.role, STORE_EDITOR) != 0)
         return rq->status;
-    if (d.role < STORE_EDITOR)
-        return http_forbidden(rq, "editor");
     char who[24];
     snprintf(who, sizeof who, "%lld", (long long)rq->user_id);
     int wait = http_rate_wait("search", who, &limit_search);
@@ -707,12 +677,12 @@ int http_h_design_candidates(struct http_request *rq)
                                 "give both 'a' and 'b', or neither");
 
     struct lk_assembly a;
-    if (load_current(rq, &d, &a) != 0)
+    if (http_design_current(rq, &d, &a) != 0)
         return rq->status;
     int m = -1, ca = -1, cb = -1, status = 0;
     if (joint_motor_arg(rq, &a, "motor", motor, &m) != 0 ||
-        component_arg(rq, &a, "a", ida, &ca) != 0 ||
-        component_arg(rq, &a, "b", idb, &cb) != 0)
+        http_design_component(rq, &a, "a", ida, &ca) != 0 ||
+        http_design_component(rq, &a, "b", idb, &cb) != 0)
         status = rq->status;
     else if (ida && ca == cb)
         status = http_error_field(rq, 422, "invalid_field", "b",
@@ -888,8 +858,8 @@ static int build_auxiliary(struct http_request *rq, const struct lk_assembly *a,
     int ca, cb;
     const char *ida = json_string_value(json_object_get(aux, "a"));
     const char *idb = json_string_value(json_object_get(aux, "b"));
-    if (component_arg(rq, a, "auxiliary.a", ida, &ca) != 0 ||
-        component_arg(rq, a, "auxiliary.b", idb, &cb) != 0)
+    if (http_design_component(rq, a, "auxiliary.a", ida, &ca) != 0 ||
+        http_design_component(rq, a, "auxiliary.b", idb, &cb) != 0)
         return rq->status;
     if (get_pair(json_object_get(aux, "qa"), qa) != 0)
         return http_error_field(rq, 422, "invalid_field", "auxiliary.qa",
@@ -924,10 +894,8 @@ static int build_auxiliary(struct http_request *rq, const struct lk_assembly *a,
 int http_h_design_commit(struct http_request *rq)
 {
     struct store_design d;
-    if (load_design(rq, &d) != 0)
+    if (http_design_load(rq, &d) != 0 || http_require_role(rq, d.role, STORE_EDITOR) != 0)
         return rq->status;
-    if (d.role < STORE_EDITOR)
-        return http_forbidden(rq, "editor");
     json_t *cand = http_body(rq, "candidate"), *aux = http_body(rq, "auxiliary");
     if (!cand && !aux)
         return http_error_field(rq, 400, "missing_field", "candidate",
@@ -936,13 +904,13 @@ int http_h_design_commit(struct http_request *rq)
         return http_error_field(rq, 400, "conflicting_fields", "auxiliary",
                                 "give 'candidate' or 'auxiliary', not both");
     int64_t version;
-    if (base_version(rq, &version) != 0)
+    if (http_design_base_version(rq, &version) != 0)
         return rq->status;
     if (version != d.version)
-        return answer_stale(rq, &d, version);
+        return http_design_stale(rq, &d, version);
 
     struct lk_assembly a, b;
-    if (load_current(rq, &d, &a) != 0)
+    if (http_design_current(rq, &d, &a) != 0)
         return rq->status;
     json_t *summary = NULL;
     int rc = cand ? build_candidate(rq, &d, &a, json_integer_value(cand), &b, &summary)
@@ -987,55 +955,7 @@ int http_h_design_commit(struct http_request *rq)
     }
     lk_motion_release(&mb);
 
-    json_t *doc = lk_io_assembly_to_json(&b);
-    char *text = doc ? json_dumps(doc, JSON_COMPACT) : NULL;
-    char *motors = joint_motors(&b);
-    char *stext = summary ? json_dumps(summary, JSON_COMPACT) : NULL;
-    json_decref(doc);
-    json_decref(summary);
+    rc = http_design_add_step(rq, &d, version, cand ? "candidate" : "auxiliary", &b, summary);
     lk_assembly_release(&b);
-    int64_t step = 0;
-    enum store_role role = d.role;
-    rc = text && motors && stext && !http_json_incomplete()
-             ? store_step_add(d.id, version, d.current_step, cand ? "candidate" : "auxiliary",
-                              text, motors, stext, rq->user_id, &d, &step)
-             : STORE_ERROR;
-    free(text);
-    free(motors);
-    free(stext);
-    d.role = role;
-    if (rc == STORE_CONFLICT)
-        return answer_stale(rq, &d, version);
-    if (rc != STORE_OK)
-        return http_internal(rq, "step add");
-    return answer_design(rq, 201, &d);
-}
-
-/* ------------------------------------------------------------------------------------ */
-/* Shared with the finishing routes (http_designs.h)                                    */
-/* ------------------------------------------------------------------------------------ */
-
-int http_design_load(struct http_request *rq, struct store_design *d)
-{
-    return load_design(rq, d);
-}
-
-int http_design_base_version(struct http_request *rq, int64_t *out)
-{
-    return base_version(rq, out) != 0 ? rq->status : 0;
-}
-
-int http_design_answer(struct http_request *rq, int status, const struct store_design *d)
-{
-    return answer_design(rq, status, d);
-}
-
-int http_design_stale(struct http_request *rq, const struct store_design *d, int64_t version)
-{
-    return answer_stale(rq, d, version);
-}
-
-char *http_design_joint_motors(const struct lk_assembly *a)
-{
-    return joint_motors(a);
+    return rc;
 }

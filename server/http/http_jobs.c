@@ -22,6 +22,8 @@
 #include <time.h>
 
 #include "http/handlers.h"
+#include "http/http_access.h"
+#include "http/http_log.h"
 #include "jobs/job.h"
 #include "lk/io.h"
 #include "lk/optimize.h"
@@ -57,54 +59,39 @@ static int64_t parse_iso8601(const char *s)
     return -1;
 }
 
+/* An optional time: ISO 8601 text, or null when 0. */
+static json_t *time_or_null(int64_t t)
+{
+    return t ? http_time_json(t) : json_null();
+}
+
 static json_t *job_json(const struct store_job *j)
 {
-    json_t *o = json_object();
-    json_object_set_new(o, "id", http_id_json(j->id));
-    json_object_set_new(o, "design", http_id_json(j->design_id));
-    json_object_set_new(o, "step", http_id_json(j->step_id));
-    json_object_set_new(o, "team", http_id_json(j->team_id));
-    json_object_set_new(o, "user", http_id_json(j->user_id));
-    json_object_set_new(o, "state", json_string(j->state));
-    json_object_set_new(o, "priority", json_integer(j->priority));
-    json_object_set_new(o, "evals", json_integer(j->evals));
-    json_object_set_new(o, "seed", json_integer(j->seed));
-    json_object_set_new(o, "not_before",
-                        j->not_before ? http_time_json(j->not_before) : json_null());
     json_t *prog = json_loads(j->progress ? j->progress : "{}", 0, NULL);
-    json_object_set_new(o, "progress", prog ? prog : json_object());
-    if (j->result_step)
-        json_object_set_new(o, "result_step", http_id_json(j->result_step));
-    if (j->error)
-        json_object_set_new(o, "error", json_string(j->error));
-    json_object_set_new(o, "cancel_requested", json_boolean(j->cancel_requested));
-    json_object_set_new(o, "pause_requested", json_boolean(j->pause_requested));
-    json_object_set_new(o, "created_at", http_time_json(j->created_at));
-    json_object_set_new(o, "started_at",
-                        j->started_at ? http_time_json(j->started_at) : json_null());
-    json_object_set_new(o, "finished_at",
-                        j->finished_at ? http_time_json(j->finished_at) : json_null());
+    json_t *slurm = NULL;
     if (j->slurm_job)
-        json_object_set_new(o, "slurm",
-                            json_pack("{s:o, s:s, s:I}", "job", http_id_json(j->slurm_job),
-                                      "state", j->slurm_state, "failures",
-                                      (json_int_t)j->slurm_failures));
-    return o;
+        slurm = json_pack("{s:o, s:s, s:I}", "job", http_id_json(j->slurm_job), "state",
+                          j->slurm_state, "failures", (json_int_t)j->slurm_failures);
+    return json_pack(
+        "{s:o, s:o, s:o, s:o, s:o, s:s, s:I, s:I, s:I, s:o, s:o, s:o*, s:o*, s:b, s:b, "
+        "s:o, s:o, s:o, s:o*}",
+        "id", http_id_json(j->id), "design", http_id_json(j->design_id), "step",
+        http_id_json(j->step_id), "team", http_id_json(j->team_id), "user",
+        http_id_json(j->user_id), "state", j->state, "priority", (json_int_t)j->priority,
+        "evals", (json_int_t)j->evals, "seed", (json_int_t)j->seed, "not_before",
+        time_or_null(j->not_before), "progress", prog ? prog : json_object(),
+        "result_step", j->result_step ? http_id_json(j->result_step) : NULL, "error",
+        j->error ? json_string(j->error) : NULL, "cancel_requested", j->cancel_requested,
+        "pause_requested", j->pause_requested, "created_at", http_time_json(j->created_at),
+        "started_at", time_or_null(j->started_at), "finished_at",
+        time_or_null(j->finished_at), "slurm", slurm);
 }
 
 int http_h_optimize(struct http_request *rq)
 {
-    int64_t id;
-    if (http_param_id(rq, "design", "design", &id) != 0)
-        return rq->status;
     struct store_design d;
-    int rc = store_design_get(id, rq->user_id, &d);
-    if (rc == STORE_NOTFOUND)
-        return http_error(rq, 404, "not_found", "design '%lld' not found", (long long)id);
-    if (rc != STORE_OK)
-        return http_internal(rq, "design get");
-    if (d.role < STORE_EDITOR)
-        return http_forbidden(rq, "editor");
+    if (http_design_load(rq, &d) != 0 || http_require_role(rq, d.role, STORE_EDITOR) != 0)
+        return rq->status;
     json_int_t evals = json_integer_value(http_body(rq, "evals"));
     json_int_t seed = json_integer_value(http_body(rq, "seed"));
     json_t *pr = http_body(rq, "priority"), *nb = http_body(rq, "not_before");
@@ -128,7 +115,7 @@ int http_h_optimize(struct http_request *rq)
     }
     /* The step must have something to optimize: pins added by topology design. */
     struct store_step st;
-    rc = store_step_get(d.id, d.current_step, 1, &st);
+    int rc = store_step_get(d.id, d.current_step, 1, &st);
     if (rc != STORE_OK)
         return http_internal(rq, "step get");
     struct lk_assembly a;
@@ -175,32 +162,15 @@ int http_h_job_list(struct http_request *rq)
     if (q && http_parse_id(q, &design) != 0)
         return http_error_field(rq, 400, "invalid_query", "design",
                                 "design must be a design id");
-    json_t *arr = json_array();
-    if (store_job_list(rq->user_id, design, add_job, arr) != STORE_OK) {
-        json_decref(arr);
-        return http_internal(rq, "job list");
-    }
-    return http_json(rq, 200, json_pack("{s:o}", "jobs", arr));
-}
-
-/* Load job {job} for the caller: 0, or the 404/500 already answered. */
-static int load_job(struct http_request *rq, struct store_job *j)
-{
-    int64_t id;
-    if (http_param_id(rq, "job", "job", &id) != 0)
-        return rq->status;
-    int rc = store_job_get(id, rq->user_id, 0, j);
-    if (rc == STORE_NOTFOUND)
-        return http_error(rq, 404, "not_found", "job '%lld' not found", (long long)id);
-    if (rc != STORE_OK)
-        return http_internal(rq, "job get");
-    return 0;
+    json_t *list = json_array();
+    int rc = store_job_list(rq->user_id, design, add_job, list);
+    return http_list(rq, "jobs", list, rc, "job list");
 }
 
 int http_h_job_get(struct http_request *rq)
 {
     struct store_job j;
-    if (load_job(rq, &j) != 0)
+    if (http_job_load(rq, &j) != 0)
         return rq->status;
     json_t *body = json_pack("{s:o}", "job", job_json(&j));
     store_job_release(&j);
@@ -210,7 +180,7 @@ int http_h_job_get(struct http_request *rq)
 int http_h_job_events(struct http_request *rq)
 {
     struct store_job j;
-    if (load_job(rq, &j) != 0)
+    if (http_job_load(rq, &j) != 0)
         return rq->status;
     const char *last = http_header(rq, "Last-Event-ID");
     json_t *prog = json_loads(j.progress ? j.progress : "{}", 0, NULL);
@@ -248,13 +218,13 @@ int http_h_job_events(struct http_request *rq)
 static int request(struct http_request *rq, enum store_job_request what)
 {
     struct store_job j;
-    if (load_job(rq, &j) != 0)
+    if (http_job_load(rq, &j) != 0)
         return rq->status;
     int64_t id = j.id;
-    int role = j.role;
+    enum store_role role = (enum store_role)j.role;
     store_job_release(&j);
-    if (role < STORE_EDITOR)
-        return http_forbidden(rq, "editor");
+    if (http_require_role(rq, role, STORE_EDITOR) != 0)
+        return rq->status;
     int rc = store_job_request(id, what);
     if (rc == STORE_CONFLICT)
         return http_error(rq, 409, "job_finished", "job '%lld' has already finished",
@@ -354,16 +324,12 @@ int http_h_job_spec(struct http_request *rq)
                                                  "the job's design step no longer exists")
                                     : http_internal(rq, "job spec");
     }
-    json_t *body = json_object();
-    json_object_set_new(body, "job", http_id_json(j.id));
-    json_object_set_new(body, "lease", json_integer(j.lease_token));
-    json_object_set_new(body, "design", http_id_json(j.design_id));
-    json_object_set_new(body, "step", http_id_json(j.step_id));
-    json_object_set_new(body, "evals", json_integer(j.evals));
-    json_object_set_new(body, "seed", json_integer(j.seed));
-    json_object_set_new(body, "assembly", a);
-    json_object_set_new(body, "checkpoint", ck ? json_string(ck) : json_null());
-    json_object_set_new(body, "progress", prog ? prog : json_object());
+    json_t *body = json_pack(
+        "{s:o, s:I, s:o, s:o, s:I, s:I, s:o, s:o, s:o}", "job", http_id_json(j.id), "lease",
+        (json_int_t)j.lease_token, "design", http_id_json(j.design_id), "step",
+        http_id_json(j.step_id), "evals", (json_int_t)j.evals, "seed", (json_int_t)j.seed,
+        "assembly", a, "checkpoint", ck ? json_string(ck) : json_null(), "progress",
+        prog ? prog : json_object());
     free(ck);
     store_job_release(&j);
     return http_json(rq, 200, body);

@@ -1,202 +1,14 @@
 /*
- * JSON in and out of requests: the strict body parser, the body shape check, the response
- * helpers and the one error helper every handler answers errors with.
+ * JSON bodies in (http_request.h): the strict body parser the dispatcher runs on every
+ * body, the shape check against the route's schema, and the helpers handlers read body
+ * members with.
  */
-#include <ctype.h>
-#include <errno.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 
-#include "http/http.h"
+#include "http/http_request.h"
 #include "lk/io.h"
-#include "store/store.h"
-
-/* ------------------------------------------------------------------------------------ */
-/* Responses                                                                            */
-/* ------------------------------------------------------------------------------------ */
-
-static void clear_body(struct http_request *rq)
-{
-    json_decref(rq->resp);
-    rq->resp = NULL;
-    free(rq->resp_text);
-    rq->resp_text = NULL;
-    rq->resp_len = 0;
-}
-
-int http_json(struct http_request *rq, int status, json_t *body)
-{
-    clear_body(rq);
-    rq->status = status;
-    if (!body) {
-        http_log(HTTP_LOG_ERROR, "out of memory building a response");
-        rq->status = 500;
-        rq->resp_text =
-            strdup("{\"error\":{\"code\":\"internal\",\"message\":\"out of memory\"}}");
-        rq->resp_len = rq->resp_text ? strlen(rq->resp_text) : 0;
-        rq->content_type = "application/json";
-        return status;
-    }
-    rq->resp = body;
-    rq->content_type = "application/json";
-    return status;
-}
-
-int http_text(struct http_request *rq, int status, const char *ctype, const char *text,
-              size_t len)
-{
-    clear_body(rq);
-    rq->status = status;
-    rq->resp_text = malloc(len + 1);
-    if (!rq->resp_text)
-        return http_internal(rq, "out of memory");
-    memcpy(rq->resp_text, text, len);
-    rq->resp_text[len] = '\0';
-    rq->resp_len = len;
-    rq->content_type = ctype;
-    return status;
-}
-
-int http_no_content(struct http_request *rq)
-{
-    clear_body(rq);
-    rq->status = 204;
-    rq->content_type = NULL;
-    return 204;
-}
-
-/* Replace control characters and cut invalid UTF-8 so the text is safe to echo. */
-static void sanitize(char *s)
-{
-    unsigned char *p = (unsigned char *)s;
-    while (*p) {
-        if (*p < 0x20 || *p == 0x7f) {
-            *p++ = '?';
-            continue;
-        }
-        if (*p < 0x80) {
-            p++;
-            continue;
-        }
-        int n = (*p & 0xe0) == 0xc0   ? 1
-                : (*p & 0xf0) == 0xe0 ? 2
-                : (*p & 0xf8) == 0xf0 ? 3
-                                      : -1;
-        int ok = n > 0;
-        for (int i = 1; ok && i <= n; i++)
-            if ((p[i] & 0xc0) != 0x80)
-                ok = 0;
-        if (!ok) {
-            *p++ = '?';
-            continue;
-        }
-        p += n + 1;
-    }
-}
-
-static int verror(struct http_request *rq, int status, const char *code,
-                  const char *field, const char *fmt, va_list ap)
-{
-    char msg[300], fld[64];
-    vsnprintf(msg, sizeof msg, fmt, ap);
-    sanitize(msg);
-    json_t *err = json_pack("{s:s, s:s}", "code", code, "message", msg);
-    if (!err) {
-        /* Not valid UTF-8 after all (overlong forms...): keep ASCII only. */
-        for (unsigned char *p = (unsigned char *)msg; *p; p++)
-            if (*p >= 0x80)
-                *p = '?';
-        err = json_pack("{s:s, s:s}", "code", code, "message", msg);
-    }
-    if (err && field) {
-        snprintf(fld, sizeof fld, "%s", field);
-        sanitize(fld);
-        json_t *f = json_string(fld);
-        json_object_set_new(err, "field", f ? f : json_string("?"));
-    }
-    return http_json(rq, status, json_pack("{s:o*}", "error", err));
-}
-
-int http_error(struct http_request *rq, int status, const char *code, const char *fmt,
-               ...)
-{
-    va_list ap;
-    va_start(ap, fmt);
-    verror(rq, status, code, NULL, fmt, ap);
-    va_end(ap);
-    return status;
-}
-
-int http_error_field(struct http_request *rq, int status, const char *code,
-                     const char *field, const char *fmt, ...)
-{
-    va_list ap;
-    va_start(ap, fmt);
-    verror(rq, status, code, field, fmt, ap);
-    va_end(ap);
-    return status;
-}
-
-int http_internal(struct http_request *rq, const char *what)
-{
-    if (store_unwritable()) {
-        http_log(HTTP_LOG_ERROR, "%s %s: storage refuses writes (%s)", rq->method,
-                 rq->route_label, what);
-        http_add_header(rq, "Retry-After", "60");
-        return http_error(rq, 503, "storage_unavailable",
-                          "the database cannot take changes right now (disk full or "
-                          "read-only); nothing was changed, and reading still works");
-    }
-    http_log(HTTP_LOG_ERROR, "%s %s: internal error (%s)", rq->method, rq->route_label,
-             what);
-    return http_error(rq, 500, "internal", "internal error");
-}
-
-static _Thread_local unsigned long json_mark;
-
-void http_json_mark(void)
-{
-    json_mark = lk_io_json_failures();
-}
-
-int http_json_incomplete(void)
-{
-    return lk_io_json_failures() != json_mark;
-}
-
-json_t *http_time_json(int64_t t)
-{
-    char buf[32];
-    time_t tt = (time_t)t;
-    struct tm tm;
-    gmtime_r(&tt, &tm);
-    strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
-    return json_string(buf);
-}
-
-json_t *http_id_json(int64_t id)
-{
-    char buf[24];
-    snprintf(buf, sizeof buf, "%lld", (long long)id);
-    return json_string(buf);
-}
-
-int http_parse_id(const char *s, int64_t *out)
-{
-    if (!s || *s < '1' || *s > '9' || strlen(s) > 18)
-        return -1;
-    int64_t v = 0;
-    for (const char *p = s; *p; p++) {
-        if (*p < '0' || *p > '9')
-            return -1;
-        v = v * 10 + (*p - '0');
-    }
-    *out = v;
-    return 0;
-}
 
 /* ------------------------------------------------------------------------------------ */
 /* Parsing                                                                              */
@@ -266,45 +78,25 @@ json_t *http_json_parse(const char *text, size_t len, const char **code, char *m
 /* Shape                                                                                */
 /* ------------------------------------------------------------------------------------ */
 
-static const char *type_name(enum http_ftype t)
-{
-    switch (t) {
-    case HTTP_F_STRING:
-        return "a string";
-    case HTTP_F_ID:
-        return "an id string";
-    case HTTP_F_INT:
-        return "an integer";
-    case HTTP_F_NUMBER:
-        return "a number";
-    case HTTP_F_BOOL:
-        return "a boolean";
-    case HTTP_F_OBJECT:
-        return "an object";
-    case HTTP_F_ARRAY:
-        return "an array";
-    }
-    return "?";
-}
+/* Each member type: its name in messages and the JSON types it takes. */
+#define T(json_type) (1u << (json_type))
+static const struct {
+    const char *name;
+    unsigned types;
+} ftypes[] = {
+    [HTTP_F_STRING] = {"a string", T(JSON_STRING)},
+    [HTTP_F_INT] = {"an integer", T(JSON_INTEGER)},
+    [HTTP_F_NUMBER] = {"a number", T(JSON_INTEGER) | T(JSON_REAL)},
+    [HTTP_F_BOOL] = {"a boolean", T(JSON_TRUE) | T(JSON_FALSE)},
+    [HTTP_F_OBJECT] = {"an object", T(JSON_OBJECT)},
+    [HTTP_F_ARRAY] = {"an array", T(JSON_ARRAY)},
+    [HTTP_F_ID] = {"an id string", T(JSON_STRING)},
+};
+#undef T
 
 static int type_ok(enum http_ftype t, const json_t *v)
 {
-    switch (t) {
-    case HTTP_F_STRING:
-    case HTTP_F_ID:
-        return json_is_string(v);
-    case HTTP_F_INT:
-        return json_is_integer(v);
-    case HTTP_F_NUMBER:
-        return json_is_number(v);
-    case HTTP_F_BOOL:
-        return json_is_boolean(v);
-    case HTTP_F_OBJECT:
-        return json_is_object(v);
-    case HTTP_F_ARRAY:
-        return json_is_array(v);
-    }
-    return 0;
+    return (ftypes[t].types >> json_typeof(v)) & 1u;
 }
 
 int http_check_body(struct http_request *rq, const struct http_schema *schema)
@@ -333,7 +125,7 @@ int http_check_body(struct http_request *rq, const struct http_schema *schema)
         }
         if (!type_ok(f->type, v))
             return http_error_field(rq, 400, "wrong_type", f->name, "'%s' must be %s",
-                                    f->name, type_name(f->type));
+                                    f->name, ftypes[f->type].name);
     }
     return 0;
 }

@@ -10,7 +10,8 @@
 #include <string.h>
 #include <time.h>
 
-#include "http/http.h"
+#include "http/http_log.h"
+#include "http/http_request.h"
 
 static atomic_int log_level = HTTP_LOG_INFO;
 
@@ -112,7 +113,8 @@ void http_log_request(const struct http_request *rq, double seconds)
     json_object_set_new(line, "status", json_integer(rq->status));
     json_object_set_new(line, "duration_ms", json_real(seconds * 1e3));
     json_object_set_new(line, "user",
-                        rq->user_id ? http_id_json(rq->user_id) : json_null());
+                        rq->user_id ? json_sprintf("%lld", (long long)rq->user_id)
+                                    : json_null());
     json_object_set_new(line, "ip", json_string(rq->ip));
     emit(line);
 }

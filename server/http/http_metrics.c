@@ -1,8 +1,9 @@
 /*
  * Request metrics in the Prometheus text format: a counter of requests by route and
  * status, and a latency histogram by route. Counters are atomics in fixed arrays indexed
- * by route and by a small table of statuses, so recording takes no lock. Queue depth and
- * running jobs come from the store when /metrics is read.
+ * by route and by a small table of statuses, so recording takes no lock. A route's labels
+ * come with its records (the loop passes them), so that the metrics need not know the
+ * route table. Queue depth and running jobs come from the store when /metrics is read.
  */
 #include <stdarg.h>
 #include <stdatomic.h>
@@ -10,7 +11,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "http/http.h"
+#include "http/http_metrics.h"
 #include "store/store.h"
 
 #define MAX_ROUTES 64
@@ -28,9 +29,12 @@ static atomic_ullong counts[MAX_ROUTES + N_EXTRA][N_STATUS];
 static atomic_ullong hist[MAX_ROUTES + N_EXTRA][N_BUCKETS + 1];
 static atomic_ullong sum_us[MAX_ROUTES + N_EXTRA];
 
+/* The labels of each route slot, set by its first record (NULL: never recorded). */
+static _Atomic(const char *) route_method[MAX_ROUTES], route_pattern[MAX_ROUTES];
+
 static int slot(int route)
 {
-    if (route >= 0 && route < MAX_ROUTES && route < http_n_routes)
+    if (route >= 0 && route < MAX_ROUTES)
         return route;
     return route == -2 ? MAX_ROUTES + 1 : MAX_ROUTES;
 }
@@ -38,18 +42,24 @@ static int slot(int route)
 static const char *label(int s)
 {
     if (s < MAX_ROUTES)
-        return http_routes[s].pattern;
+        return atomic_load_explicit(&route_pattern[s], memory_order_acquire);
     return s == MAX_ROUTES ? "unmatched" : "static";
 }
 
 static const char *method_of(int s)
 {
-    return s < MAX_ROUTES ? http_method_name(http_routes[s].method) : "any";
+    return s < MAX_ROUTES ? atomic_load_explicit(&route_method[s], memory_order_acquire)
+                          : "any";
 }
 
-void http_metrics_record(int route, int status, double seconds)
+void http_metrics_record(int route, const char *method, const char *pattern, int status,
+                         double seconds)
 {
     int r = slot(route), k = N_STATUS - 1;
+    if (r < MAX_ROUTES) {
+        atomic_store_explicit(&route_method[r], method, memory_order_release);
+        atomic_store_explicit(&route_pattern[r], pattern, memory_order_release);
+    }
     for (int i = 0; i < N_STATUS - 1; i++)
         if (statuses[i] == status)
             k = i;
@@ -108,12 +118,11 @@ char *http_metrics_text(size_t *len)
     if (!b.p)
         return NULL;
     b.p[0] = '\0';
-    int n = http_n_routes < MAX_ROUTES ? http_n_routes : MAX_ROUTES;
     put(&b, "# HELP linkaged_http_requests_total HTTP requests by route and status.\n"
             "# TYPE linkaged_http_requests_total counter\n");
     for (int s = 0; s < MAX_ROUTES + N_EXTRA; s++) {
-        if (s >= n && s < MAX_ROUTES)
-            continue;
+        if (!label(s) || !method_of(s))
+            continue; /* a route never recorded */
         for (int k = 0; k < N_STATUS; k++) {
             unsigned long long c =
                 atomic_load_explicit(&counts[s][k], memory_order_relaxed);
@@ -136,8 +145,8 @@ char *http_metrics_text(size_t *len)
     put(&b, "# HELP linkaged_http_request_duration_seconds Request latency by route.\n"
             "# TYPE linkaged_http_request_duration_seconds histogram\n");
     for (int s = 0; s < MAX_ROUTES + N_EXTRA; s++) {
-        if (s >= n && s < MAX_ROUTES)
-            continue;
+        if (!label(s) || !method_of(s))
+            continue; /* a route never recorded */
         unsigned long long cum = 0, h[N_BUCKETS + 1];
         for (int i = 0; i <= N_BUCKETS; i++)
             h[i] = atomic_load_explicit(&hist[s][i], memory_order_relaxed);

@@ -10,7 +10,7 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "http/http.h"
+#include "http/http_rate.h"
 #include "store/store.h"
 
 #define SLOTS 4096

@@ -1,14 +1,16 @@
 /*
- * The route table of linkaged: every endpoint with its method, path pattern, handler,
- * body limit, authentication and body shape; the matcher; the table's self-check; and
- * the OpenAPI 3.1 document, generated from the table so that the two cannot disagree.
+ * The route table of linkaged (http_routes.h): every endpoint with its method, path
+ * pattern, handler, body limit, authentication and body shape; the matcher; the table's
+ * self-check; and the OpenAPI 3.1 document, generated from the table so that the two
+ * cannot disagree, with the handler that serves it (the one handler that reads the
+ * table, so it lives beside it).
  */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "http/handlers.h"
-#include "http/http.h"
+#include "http/http_routes.h"
 
 /* ------------------------------------------------------------------------------------ */
 /* Body shapes                                                                          */
@@ -16,8 +18,13 @@
 
 #define SCHEMA(ident, title, ...)                                                        \
     static const struct http_field ident##_fields[] = {__VA_ARGS__};                     \
-    const struct http_schema ident = {                                                   \
+    static const struct http_schema ident = {                                            \
         title, ident##_fields, (int)(sizeof ident##_fields / sizeof ident##_fields[0])}
+
+/* Members that several bodies have. */
+#define F_VERSION \
+    {"version", HTTP_F_INT, 0, "the design version this is based on (or If-Match)"}
+#define F_LEASE {"lease", HTTP_F_INT, 1, "the lease token from the job spec (fencing)"}
 
 SCHEMA(http_s_signup, "SignUp", {"email", HTTP_F_STRING, 1, "email address, unique"},
        {"password", HTTP_F_STRING, 1, "at least 8 and at most 1024 bytes"},
@@ -41,7 +48,7 @@ SCHEMA(http_s_design_create, "DesignCreate", {"name", HTTP_F_STRING, 1, "design 
        {"assembly", HTTP_F_OBJECT, 1,
         "a linkage-assembly document (FORMAT.md), the input"});
 SCHEMA(http_s_checkout, "Checkout",
-       {"version", HTTP_F_INT, 0, "the design version this is based on (or If-Match)"},
+       F_VERSION,
        {"step", HTTP_F_ID, 1, "the step to make current"});
 SCHEMA(http_s_candidates, "CandidateSearch",
        {"motor", HTTP_F_STRING, 1, "motor to replace"},
@@ -50,7 +57,7 @@ SCHEMA(http_s_candidates, "CandidateSearch",
        {"count", HTTP_F_INT, 0, "candidates wanted"},
        {"seed", HTTP_F_INT, 0, "search seed"});
 SCHEMA(http_s_commit, "StepCommit",
-       {"version", HTTP_F_INT, 0, "the design version this is based on (or If-Match)"},
+       F_VERSION,
        {"candidate", HTTP_F_INT, 0, "index into the last search on the current step"},
        {"auxiliary", HTTP_F_OBJECT, 0, "an auxiliary link to add"});
 SCHEMA(http_s_optimize, "Optimize", {"evals", HTTP_F_INT, 1, "evaluation budget"},
@@ -59,19 +66,19 @@ SCHEMA(http_s_optimize, "Optimize", {"evals", HTTP_F_INT, 1, "evaluation budget"
        {"not_before", HTTP_F_STRING, 0,
         "ISO 8601 time before which the job does not start"});
 SCHEMA(http_s_job_progress, "JobProgress",
-       {"lease", HTTP_F_INT, 1, "the lease token from the job spec (fencing)"},
+       F_LEASE,
        {"progress", HTTP_F_OBJECT, 1,
         "generation, evaluations, best, mean, sigma, marker_rms, sigma_min_min, terms"},
        {"checkpoint", HTTP_F_STRING, 1, "the optimizer state after it, base64"});
 SCHEMA(http_s_job_result, "JobResult",
-       {"lease", HTTP_F_INT, 1, "the lease token from the job spec (fencing)"},
+       F_LEASE,
        {"assembly", HTTP_F_OBJECT, 0, "the optimized linkage-assembly document"},
        {"summary", HTTP_F_OBJECT, 0, "terms before and after, evaluations, seed, stop"},
        {"progress", HTTP_F_OBJECT, 0, "the final progress"},
        {"error", HTTP_F_STRING, 0, "why the run failed (instead of an assembly)"});
 
 SCHEMA(http_s_design_shape, "DesignShape",
-       {"version", HTTP_F_INT, 0, "the design version this is based on (or If-Match)"},
+       F_VERSION,
        {"tension", HTTP_F_NUMBER, 0, "tension of every link, 0 (straight) to 100, default 1"},
        {"links", HTTP_F_OBJECT, 0, "per-link tensions {\"component id\": tension}"});
 SCHEMA(http_s_design_bvh, "DesignFromBvh", {"name", HTTP_F_STRING, 1, "design name"},
@@ -229,38 +236,6 @@ const struct http_route http_routes[] = {
 
 const int http_n_routes = (int)(sizeof http_routes / sizeof http_routes[0]);
 
-const char *http_method_name(enum http_method m)
-{
-    switch (m) {
-    case HTTP_GET:
-        return "GET";
-    case HTTP_POST:
-        return "POST";
-    case HTTP_PATCH:
-        return "PATCH";
-    case HTTP_DELETE:
-        return "DELETE";
-    case HTTP_PUT:
-        return "PUT";
-    }
-    return "?";
-}
-
-static unsigned method_bit(const char *m)
-{
-    if (strcmp(m, "GET") == 0 || strcmp(m, "HEAD") == 0)
-        return HTTP_GET;
-    if (strcmp(m, "POST") == 0)
-        return HTTP_POST;
-    if (strcmp(m, "PATCH") == 0)
-        return HTTP_PATCH;
-    if (strcmp(m, "DELETE") == 0)
-        return HTTP_DELETE;
-    if (strcmp(m, "PUT") == 0)
-        return HTTP_PUT;
-    return 0;
-}
-
 /* ------------------------------------------------------------------------------------ */
 /* Matching                                                                             */
 /* ------------------------------------------------------------------------------------ */
@@ -318,7 +293,7 @@ int http_route_match(const char *method, const char *path, char *buf, size_t buf
             *p = '\0';
             segs[ns++] = p + 1;
         }
-    unsigned m = method_bit(method);
+    unsigned m = (unsigned)http_method_parse(method);
     for (int i = 0; i < http_n_routes; i++) {
         char nm[HTTP_MAX_PARAMS][24];
         char *vs[HTTP_MAX_PARAMS];
@@ -594,4 +569,9 @@ json_t *http_openapi(void)
         "paths", paths, "components", "schemas", schemas, "securitySchemes", "bearer",
         "type", "http", "scheme", "bearer", "cookie", "type", "apiKey", "in", "cookie",
         "name", "lk_session");
+}
+
+int http_h_openapi(struct http_request *rq)
+{
+    return http_json(rq, 200, http_openapi());
 }

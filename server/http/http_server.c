@@ -24,6 +24,8 @@
 #include <unistd.h>
 
 #include "http/http.h"
+#include "http/http_access.h"
+#include "http/http_metrics.h"
 #include "lk/io.h"
 
 /* Bytes of an over-limit chunked body read and dropped before the connection is closed.
@@ -37,73 +39,9 @@ struct http_server {
     atomic_int stopping;
 };
 
-int64_t http_now_ns(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (int64_t)ts.tv_sec * 1000000000 + ts.tv_nsec;
-}
-
-/* ------------------------------------------------------------------------------------ */
-/* Request accessors                                                                    */
-/* ------------------------------------------------------------------------------------ */
-
-const char *http_param(const struct http_request *rq, const char *name)
-{
-    for (int i = 0; i < rq->nparams; i++)
-        if (strcmp(rq->pnames[i], name) == 0)
-            return rq->pvals[i];
-    return NULL;
-}
-
-int http_param_id(struct http_request *rq, const char *name, const char *what,
-                  int64_t *out)
-{
-    const char *v = http_param(rq, name);
-    if (v && http_parse_id(v, out) == 0)
-        return 0;
-    return http_error(rq, 404, "not_found", "%s '%s' not found", what, v ? v : "");
-}
-
-const char *http_header(const struct http_request *rq, const char *name)
-{
-    return MHD_lookup_connection_value(rq->conn, MHD_HEADER_KIND, name);
-}
-
-const char *http_query(const struct http_request *rq, const char *name)
-{
-    return MHD_lookup_connection_value(rq->conn, MHD_GET_ARGUMENT_KIND, name);
-}
-
-void http_add_header(struct http_request *rq, const char *name, const char *value)
-{
-    if (rq->n_headers >= HTTP_MAX_HEADERS)
-        return;
-    char *v = strdup(value);
-    if (!v) {
-        rq->incomplete = 1;
-        return;
-    }
-    rq->headers[rq->n_headers].name = name;
-    rq->headers[rq->n_headers].value = v;
-    rq->n_headers++;
-}
-
 /* ------------------------------------------------------------------------------------ */
 /* Request lifetime                                                                     */
 /* ------------------------------------------------------------------------------------ */
-
-static void reset_response(struct http_request *rq)
-{
-    json_decref(rq->resp);
-    rq->resp = NULL;
-    free(rq->resp_text);
-    rq->resp_text = NULL;
-    rq->resp_len = 0;
-    if (rq->resp_fd >= 0)
-        close(rq->resp_fd);
-    rq->resp_fd = -1;
-}
 
 /* Forget the headers added so far (a success turned into an error). */
 static void drop_headers(struct http_request *rq)
@@ -116,9 +54,8 @@ static void drop_headers(struct http_request *rq)
 
 static void request_free(struct http_request *rq)
 {
-    reset_response(rq);
-    for (int i = 0; i < rq->n_headers; i++)
-        free(rq->headers[i].value);
+    http_answer_reset(rq);
+    drop_headers(rq);
     json_decref(rq->json);
     free(rq->body);
     free(rq);
@@ -223,47 +160,6 @@ static enum MHD_Result send_response(struct http_server *srv, struct http_reques
 /* Dispatch                                                                             */
 /* ------------------------------------------------------------------------------------ */
 
-static int is_unsafe(const char *method)
-{
-    return strcmp(method, "GET") != 0 && strcmp(method, "HEAD") != 0 &&
-           strcmp(method, "OPTIONS") != 0;
-}
-
-/*
- * Cross-site request protection for cookie-authenticated writes: the request must carry
- * X-Requested-With (a header no cross-site form or simple request can set, and which a
- * cross-origin script can set only after a CORS preflight that we never grant), and
- * Origin / Sec-Fetch-Site, when present, must say same origin.
- */
-static int csrf_check(struct http_request *rq)
-{
-    if (rq->cred != HTTP_CRED_COOKIE || !is_unsafe(rq->method))
-        return 0;
-    const char *xrw = http_header(rq, "X-Requested-With");
-    if (!xrw || !*xrw)
-        return http_error(rq, 403, "csrf",
-                          "cookie-authenticated writes need the X-Requested-With header");
-    const char *site = http_header(rq, "Sec-Fetch-Site");
-    if (site && strcmp(site, "same-origin") != 0 && strcmp(site, "none") != 0)
-        return http_error(rq, 403, "csrf", "cross-site request refused");
-    const char *origin = http_header(rq, "Origin");
-    const char *host = http_header(rq, "Host");
-    if (origin && strcmp(origin, "null") != 0) {
-        const char *o = origin;
-        if (strncmp(o, "http://", 7) == 0)
-            o += 7;
-        else if (strncmp(o, "https://", 8) == 0)
-            o += 8;
-        else
-            o = NULL;
-        if (!o || !host || strcmp(o, host) != 0)
-            return http_error(rq, 403, "csrf", "cross-origin request refused");
-    } else if (origin) {
-        return http_error(rq, 403, "csrf", "cross-origin request refused");
-    }
-    return 0;
-}
-
 static int content_type_is_json(const char *ct)
 {
     if (!ct)
@@ -287,7 +183,7 @@ static int dispatch(struct http_request *rq)
             return rq->status;
         if (r->auth == HTTP_AUTH_JOB && http_job_token_check(rq) != 0)
             return rq->status;
-        if (csrf_check(rq) != 0)
+        if (http_csrf_check(rq) != 0)
             return rq->status;
     }
 
@@ -315,12 +211,12 @@ static int dispatch(struct http_request *rq)
                                  status != 204 && status != 304)) {
         http_log(HTTP_LOG_ERROR, "%s %s: handler answered %d without a body", rq->method,
                  r->pattern, status);
-        reset_response(rq);
+        http_answer_reset(rq);
         return http_internal(rq, "handler");
     }
     /* A success with a value or header left out for want of memory is not one. */
     if (status < 400 && (rq->incomplete || http_json_incomplete())) {
-        reset_response(rq);
+        http_answer_reset(rq);
         drop_headers(rq);
         return http_internal(rq, "out of memory building the answer");
     }
@@ -416,7 +312,7 @@ static enum MHD_Result serve(struct http_server *srv, struct MHD_Connection *con
             const struct http_route *r = &http_routes[rq->route];
             if ((r->auth == HTTP_AUTH_USER && http_authenticate(rq) != 0) ||
                 (r->auth == HTTP_AUTH_JOB && http_job_token_check(rq) != 0) ||
-                csrf_check(rq) != 0) {
+                http_csrf_check(rq) != 0) {
                 rq->too_large = 1; /* answered early: the connection closes unread */
                 return send_response(srv, rq);
             }
@@ -514,7 +410,10 @@ static void completed_cb(void *cls, struct MHD_Connection *conn, void **con_cls,
         rq->status = 0; /* the client went away before an answer */
     http_log_request(rq, secs);
     if (rq->queued)
-        http_metrics_record(rq->route, rq->status, secs);
+        http_metrics_record(rq->route,
+                            rq->route >= 0 ? http_method_name(http_routes[rq->route].method)
+                                           : "any",
+                            rq->route_label, rq->status, secs);
     request_free(rq);
     atomic_fetch_sub(&srv->inflight, 1);
 }
@@ -541,28 +440,22 @@ struct http_server *http_server_start(const struct http_config *cfg, int *port, 
     memset(&ss, 0, sizeof ss);
     unsigned flags =
         MHD_USE_INTERNAL_POLLING_THREAD | MHD_USE_EPOLL | MHD_USE_ITC | MHD_USE_ERROR_LOG;
-    socklen_t sl;
-    if (strchr(cfg->bind, ':')) {
-        struct sockaddr_in6 *s6 = (struct sockaddr_in6 *)&ss;
-        s6->sin6_family = AF_INET6;
+    /* An address with a colon is IPv6. */
+    int v6 = strchr(cfg->bind, ':') != NULL;
+    struct sockaddr_in *s4 = (struct sockaddr_in *)&ss;
+    struct sockaddr_in6 *s6 = (struct sockaddr_in6 *)&ss;
+    ss.ss_family = v6 ? AF_INET6 : AF_INET;
+    if (v6)
         s6->sin6_port = htons((uint16_t)cfg->port);
-        if (inet_pton(AF_INET6, cfg->bind, &s6->sin6_addr) != 1) {
-            snprintf(err, errn, "--bind: '%s' is not an IPv6 address", cfg->bind);
-            return NULL;
-        }
-        flags |= MHD_USE_IPv6;
-        sl = sizeof *s6;
-    } else {
-        struct sockaddr_in *s4 = (struct sockaddr_in *)&ss;
-        s4->sin_family = AF_INET;
+    else
         s4->sin_port = htons((uint16_t)cfg->port);
-        if (inet_pton(AF_INET, cfg->bind, &s4->sin_addr) != 1) {
-            snprintf(err, errn, "--bind: '%s' is not an IPv4 address", cfg->bind);
-            return NULL;
-        }
-        sl = sizeof *s4;
+    void *addr = v6 ? (void *)&s6->sin6_addr : (void *)&s4->sin_addr;
+    if (inet_pton(ss.ss_family, cfg->bind, addr) != 1) {
+        snprintf(err, errn, "--bind: '%s' is not an IPv%d address", cfg->bind, v6 ? 6 : 4);
+        return NULL;
     }
-    (void)sl;
+    if (v6)
+        flags |= MHD_USE_IPv6;
 
     struct http_server *srv = calloc(1, sizeof *srv);
     if (!srv) {

@@ -1,9 +1,11 @@
 /*
- * Service endpoints: the health check, Prometheus metrics and the OpenAPI document.
+ * Service endpoints: the health check and Prometheus metrics (the OpenAPI document is
+ * served beside the route table, http_routes.c).
  */
 #include <stdlib.h>
 
 #include "http/handlers.h"
+#include "http/http_metrics.h"
 #include "store/store.h"
 
 int http_h_healthz(struct http_request *rq)
@@ -21,14 +23,5 @@ int http_h_metrics(struct http_request *rq)
     char *text = http_metrics_text(&len);
     if (!text)
         return http_internal(rq, "metrics");
-    rq->status = 200;
-    rq->resp_text = text;
-    rq->resp_len = len;
-    rq->content_type = "text/plain; version=0.0.4; charset=utf-8";
-    return 200;
-}
-
-int http_h_openapi(struct http_request *rq)
-{
-    return http_json(rq, 200, http_openapi());
+    return http_take_text(rq, 200, "text/plain; version=0.0.4; charset=utf-8", text, len);
 }

@@ -13,6 +13,8 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "http/handlers.h"
+#include "http/http_access.h"
 #include "http/http_designs.h"
 #include "lk/fab.h"
 #include "lk/io.h"
@@ -58,12 +60,9 @@ static int apply_tensions(struct http_request *rq, const struct lk_assembly *a,
 int http_h_design_shape(struct http_request *rq)
 {
     struct store_design d;
-    if (http_design_load(rq, &d) != 0)
-        return rq->status;
-    if (d.role < STORE_EDITOR)
-        return http_forbidden(rq, "editor");
     int64_t version;
-    if (http_design_base_version(rq, &version) != 0)
+    if (http_design_load(rq, &d) != 0 || http_require_role(rq, d.role, STORE_EDITOR) != 0 ||
+        http_design_base_version(rq, &version) != 0)
         return rq->status;
     json_t *jt = http_body(rq, "tension");
     double tension = jt ? json_number_value(jt) : 1;
@@ -73,23 +72,17 @@ int http_h_design_shape(struct http_request *rq)
     if (version != d.version)
         return http_design_stale(rq, &d, version);
 
-    struct store_step s;
-    if (store_step_get(d.id, d.current_step, 1, &s) != STORE_OK)
-        return http_internal(rq, "step get");
     struct lk_assembly a;
+    if (http_design_current(rq, &d, &a) != 0)
+        return rq->status;
+
     struct lk_error err;
     lk_error_clear(&err);
-    int rc = lk_io_read_assembly(s.assembly, strlen(s.assembly), &a, &err);
-    store_step_release(&s);
-    if (rc != 0)
-        return http_internal(rq, "stored assembly unreadable");
-
-    int status = 0;
+    int rc, status = 0;
     struct lk_shape sh;
     struct lk_motion m;
     struct lk_shape_stats before, after;
     json_t *summary = NULL;
-    char *text = NULL, *motors = NULL, *stext = NULL;
     memset(&m, 0, sizeof m);
     if (lk_shape_init(&sh, &a) || lk_shape_all(&sh, &a, tension)) {
         status = http_internal(rq, "shape");
@@ -142,30 +135,9 @@ int http_h_design_shape(struct http_request *rq)
         json_object_set_new(summary, "step_marker_rms", json_real(rms));
         json_object_set_new(summary, "step_marker_max", json_real(max));
     }
-    json_t *adoc = lk_io_assembly_to_json(&a);
-    text = adoc ? json_dumps(adoc, JSON_COMPACT) : NULL;
-    json_decref(adoc);
-    motors = http_design_joint_motors(&a);
-    stext = json_dumps(summary, JSON_COMPACT);
-    if (!text || !motors || !stext || http_json_incomplete()) {
-        status = http_internal(rq, "assembly write");
-        goto out;
-    }
-    int64_t step = 0;
-    enum store_role role = d.role;
-    rc = store_step_add(d.id, version, d.current_step, "upload", text, motors, stext,
-                        rq->user_id, &d, &step);
-    d.role = role;
-    if (rc == STORE_CONFLICT)
-        status = http_design_stale(rq, &d, version);
-    else if (rc != STORE_OK)
-        status = http_internal(rq, "step add");
-    else
-        status = http_design_answer(rq, 201, &d);
+    status = http_design_add_step(rq, &d, version, "upload", &a, summary);
+    summary = NULL; /* taken */
 out:
-    free(text);
-    free(motors);
-    free(stext);
     json_decref(summary);
     lk_motion_release(&m);
     lk_shape_release(&sh);

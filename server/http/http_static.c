@@ -14,7 +14,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "http/http.h"
+#include "http/handlers.h"
 
 static char web_root[PATH_MAX];
 static size_t web_root_len;
@@ -131,10 +131,6 @@ int http_static(struct http_request *rq)
     int fd = open(real, O_RDONLY | O_CLOEXEC);
     if (fd < 0)
         return not_found(rq);
-    rq->resp_fd = fd;
-    rq->resp_fd_size = (uint64_t)sb.st_size;
-    rq->content_type = content_type(real);
-    rq->status = 200;
     http_add_header(rq, "Cache-Control", "no-cache");
-    return 200;
+    return http_file(rq, fd, (uint64_t)sb.st_size, content_type(real));
 }

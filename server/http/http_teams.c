@@ -7,12 +7,8 @@
 #include <string.h>
 
 #include "http/handlers.h"
+#include "http/http_access.h"
 #include "store/store.h"
-
-int http_forbidden(struct http_request *rq, const char *need)
-{
-    return http_error(rq, 403, "forbidden", "this needs the %s role in the team", need);
-}
 
 static json_t *team_json(const struct store_team *t)
 {
@@ -40,34 +36,6 @@ static json_t *project_json(const struct store_project *p)
     return o;
 }
 
-/* The team in path parameter "team" as the caller sees it; answers 404 otherwise. */
-static int load_team(struct http_request *rq, struct store_team *t)
-{
-    int64_t id;
-    if (http_param_id(rq, "team", "team", &id) != 0)
-        return rq->status;
-    int rc = store_team_get(id, rq->user_id, t);
-    if (rc == STORE_NOTFOUND)
-        return http_error(rq, 404, "not_found", "team '%lld' not found", (long long)id);
-    if (rc != STORE_OK)
-        return http_internal(rq, "team get");
-    return 0;
-}
-
-static int load_project(struct http_request *rq, struct store_project *p)
-{
-    int64_t id;
-    if (http_param_id(rq, "project", "project", &id) != 0)
-        return rq->status;
-    int rc = store_project_get(id, rq->user_id, p);
-    if (rc == STORE_NOTFOUND)
-        return http_error(rq, 404, "not_found", "project '%lld' not found",
-                          (long long)id);
-    if (rc != STORE_OK)
-        return http_internal(rq, "project get");
-    return 0;
-}
-
 /* ------------------------------------------------------------------------------------ */
 /* Teams                                                                                */
 /* ------------------------------------------------------------------------------------ */
@@ -85,30 +53,25 @@ int http_h_team_create(struct http_request *rq)
 
 static int add_team(void *ctx, const struct store_team *t)
 {
-    json_array_append_new(ctx, team_json(t));
-    return 0;
+    return json_array_append_new(ctx, team_json(t));
 }
 
 int http_h_team_list(struct http_request *rq)
 {
     json_t *list = json_array();
-    if (!list || store_team_list(rq->user_id, add_team, list) != STORE_OK) {
-        json_decref(list);
-        return http_internal(rq, "team list");
-    }
-    return http_json(rq, 200, json_pack("{s:o}", "teams", list));
+    int rc = store_team_list(rq->user_id, add_team, list);
+    return http_list(rq, "teams", list, rc, "team list");
 }
 
 static int add_member(void *ctx, const struct store_member *m)
 {
-    json_array_append_new(ctx, member_json(m));
-    return 0;
+    return json_array_append_new(ctx, member_json(m));
 }
 
 int http_h_team_get(struct http_request *rq)
 {
     struct store_team t;
-    if (load_team(rq, &t) != 0)
+    if (http_team_load(rq, &t) != 0)
         return rq->status;
     json_t *members = json_array();
     if (!members || store_member_list(t.id, add_member, members) != STORE_OK) {
@@ -137,17 +100,13 @@ static int parse_role(struct http_request *rq, enum store_role *out)
 int http_h_member_add(struct http_request *rq)
 {
     struct store_team t;
-    if (load_team(rq, &t) != 0)
+    if (http_team_load(rq, &t) != 0)
         return rq->status;
-    if (t.role < STORE_OWNER)
-        return http_forbidden(rq, "owner");
+    if (http_require_role(rq, t.role, STORE_OWNER) != 0)
+        return rq->status;
     char email[STORE_EMAIL_MAX + 1];
     enum store_role role;
-    if (http_normalise_email(json_string_value(http_body(rq, "email")), email,
-                             sizeof email) != 0)
-        return http_error_field(rq, 422, "invalid_field", "email",
-                                "'email' is not an email address");
-    if (parse_role(rq, &role) != 0)
+    if (http_body_email(rq, email, sizeof email) != 0 || parse_role(rq, &role) != 0)
         return rq->status;
     struct store_member m;
     int rc = store_member_add(t.id, email, role, &m);
@@ -166,13 +125,14 @@ static int member_change(struct http_request *rq, int removing)
 {
     struct store_team t;
     int64_t user;
-    if (load_team(rq, &t) != 0)
+    if (http_team_load(rq, &t) != 0)
         return rq->status;
     if (http_param_id(rq, "user", "member", &user) != 0)
         return rq->status;
     enum store_role role = STORE_ROLE_NONE;
-    if (t.role < STORE_OWNER && !(removing && user == rq->user_id))
-        return http_forbidden(rq, "owner");
+    int leaving = removing && user == rq->user_id;
+    if (!leaving && http_require_role(rq, t.role, STORE_OWNER) != 0)
+        return rq->status;
     if (!removing && parse_role(rq, &role) != 0)
         return rq->status;
     struct store_member m;
@@ -206,10 +166,10 @@ int http_h_member_delete(struct http_request *rq)
 int http_h_project_create(struct http_request *rq)
 {
     struct store_team t;
-    if (load_team(rq, &t) != 0)
+    if (http_team_load(rq, &t) != 0)
         return rq->status;
-    if (t.role < STORE_EDITOR)
-        return http_forbidden(rq, "editor");
+    if (http_require_role(rq, t.role, STORE_EDITOR) != 0)
+        return rq->status;
     const char *name = json_string_value(http_body(rq, "name"));
     if (http_check_string(rq, "name", name, 1, STORE_NAME_MAX) != 0)
         return rq->status;
@@ -222,27 +182,23 @@ int http_h_project_create(struct http_request *rq)
 
 static int add_project(void *ctx, const struct store_project *p)
 {
-    json_array_append_new(ctx, project_json(p));
-    return 0;
+    return json_array_append_new(ctx, project_json(p));
 }
 
 int http_h_project_list(struct http_request *rq)
 {
     struct store_team t;
-    if (load_team(rq, &t) != 0)
+    if (http_team_load(rq, &t) != 0)
         return rq->status;
     json_t *list = json_array();
-    if (!list || store_project_list(t.id, add_project, list) != STORE_OK) {
-        json_decref(list);
-        return http_internal(rq, "project list");
-    }
-    return http_json(rq, 200, json_pack("{s:o}", "projects", list));
+    int rc = store_project_list(t.id, add_project, list);
+    return http_list(rq, "projects", list, rc, "project list");
 }
 
 int http_h_project_get(struct http_request *rq)
 {
     struct store_project p;
-    if (load_project(rq, &p) != 0)
+    if (http_project_load(rq, &p) != 0)
         return rq->status;
     return http_json(rq, 200, json_pack("{s:o}", "project", project_json(&p)));
 }
@@ -250,10 +206,10 @@ int http_h_project_get(struct http_request *rq)
 int http_h_project_update(struct http_request *rq)
 {
     struct store_project p;
-    if (load_project(rq, &p) != 0)
+    if (http_project_load(rq, &p) != 0)
         return rq->status;
-    if (p.role < STORE_EDITOR)
-        return http_forbidden(rq, "editor");
+    if (http_require_role(rq, p.role, STORE_EDITOR) != 0)
+        return rq->status;
     const char *name = json_string_value(http_body(rq, "name"));
     if (http_check_string(rq, "name", name, 1, STORE_NAME_MAX) != 0)
         return rq->status;
@@ -269,10 +225,10 @@ int http_h_project_update(struct http_request *rq)
 int http_h_project_delete(struct http_request *rq)
 {
     struct store_project p;
-    if (load_project(rq, &p) != 0)
+    if (http_project_load(rq, &p) != 0)
         return rq->status;
-    if (p.role < STORE_OWNER)
-        return http_forbidden(rq, "owner");
+    if (http_require_role(rq, p.role, STORE_OWNER) != 0)
+        return rq->status;
     int rc = store_project_delete(p.id);
     if (rc != STORE_OK && rc != STORE_NOTFOUND)
         return http_internal(rq, "project delete");

@@ -15,8 +15,9 @@ LDFLAGS  := -fsanitize=fuzzer,$(FUZZ_SAN) -pthread
 LIBS_CORE := -ljansson -lklu -llapacke -lopenblas -lm
 
 CORE_SRC := $(wildcard server/core/*.c) $(wildcard server/io/*.c)
-HTTP_SRC := $(addprefix server/http/,http_server.c http_routes.c http_json.c http_log.c \
-              http_auth.c http_service.c http_metrics.c http_rate.c http_static.c) \
+HTTP_SRC := $(addprefix server/http/,http_server.c http_routes.c http_request.c http_json.c \
+              http_access.c http_log.c http_auth.c http_service.c http_metrics.c \
+              http_rate.c http_static.c) \
             server/store/sha256.c
 KIT_SRC  := $(addprefix tests/fuzz/,fake_mhd.c fake_backend.c stub_handlers.c)
 HAVE_BVH := $(and $(wildcard include/lk/bvh.h),$(wildcard server/io/bvh.c))

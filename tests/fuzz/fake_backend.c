@@ -1,9 +1,10 @@
 /*
  * In-memory stand-ins for what the HTTP harness does not fuzz: the store functions the
- * accounts and service handlers call (one user, one session and one API token, nothing
- * persisted, so every input sees the same state) and argon2 (a SHA-256 "PHC string",
- * so that a sign-in costs microseconds instead of 28 ms). The real code around them,
- * http_auth.c's token parsing, e-mail and password checks and rate limits, runs as is.
+ * accounts and service handlers and authorization call (one user, one session and one
+ * API token, nothing persisted, so every input sees the same state) and argon2 (a
+ * SHA-256 "PHC string", so that a sign-in costs microseconds instead of 28 ms). The real
+ * code around them, http_auth.c's token parsing, e-mail and password checks and rate
+ * limits, and http_access.c's checks, runs as is.
  *
  * Not thread-safe; the harness is single-threaded.
  */
@@ -180,6 +181,24 @@ int store_token_list(int64_t user, int64_t now,
     fill_token(&t, FAKE_API_TOKEN_ID, STORE_TOKEN_API, "ci");
     fn(ctx, &t);
     return STORE_OK;
+}
+
+/* Authorization (http_access.c) runs for real; the teams, projects, designs and jobs it
+ * loads belong to the stubbed handlers, and this store has none. */
+#define NOT_FOUND(signature)                                                             \
+    signature                                                                            \
+    {                                                                                    \
+        return STORE_NOTFOUND;                                                           \
+    }
+NOT_FOUND(int store_team_get(int64_t team, int64_t user, struct store_team *out))
+NOT_FOUND(int store_project_get(int64_t project, int64_t user, struct store_project *out))
+NOT_FOUND(int store_design_get(int64_t design, int64_t user, struct store_design *out))
+NOT_FOUND(int store_job_get(int64_t job, int64_t user, int with_checkpoint,
+                            struct store_job *out))
+
+const char *store_role_name(enum store_role r)
+{
+    return r == STORE_OWNER ? "owner" : r == STORE_EDITOR ? "editor" : "viewer";
 }
 
 /* The job-run token check lives with the job routes (http_jobs.c), which are stubs here:

@@ -12,6 +12,7 @@
 #include "fake_backend.h"
 #include "fuzz.h"
 #include "http/handlers.h"
+#include "http/http_routes.h"
 #include "store/store.h"
 
 static int is_type(enum http_ftype t, const json_t *v)
