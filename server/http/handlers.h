@@ -46,15 +46,20 @@ int http_h_project_get(struct http_request *rq);
 int http_h_project_update(struct http_request *rq);
 int http_h_project_delete(struct http_request *rq);
 
-/* http_designs.c */
+/* http_designs.c: design CRUD */
 int http_h_design_create(struct http_request *rq);
 int http_h_design_list(struct http_request *rq);
 int http_h_design_get(struct http_request *rq);
+/* http_design_motion.c: the simulation of the current step, cached */
 int http_h_design_motion(struct http_request *rq);
+/* http_design_steps.c: the step tree and moving the current step */
 int http_h_design_steps(struct http_request *rq);
 int http_h_design_checkout(struct http_request *rq);
+/* http_design_export.c */
 int http_h_design_export(struct http_request *rq);
+/* http_design_candidates.c */
 int http_h_design_candidates(struct http_request *rq);
+/* http_design_commit.c */
 int http_h_design_commit(struct http_request *rq);
 /* http_shape.c: POST /api/v1/designs/{design}/shape */
 int http_h_design_shape(struct http_request *rq);
@@ -113,7 +118,7 @@ int http_auth_init(int max_hashes, int secure_cookie);
 void http_auth_release(void);
 
 /* Free what the design routes keep between requests: the motion cache
- * (http_designs.c). */
+ * (http_design_motion.c). */
 void http_designs_release(void);
 
 #endif

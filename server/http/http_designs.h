@@ -2,9 +2,12 @@
  * What the handlers of a design's routes share (http_designs.c): the design answer
  * (200/201 with ETag) and the 409 answer, the version a change is based on, the current
  * step's assembly, a new design or a new step from an assembly, and the component a
- * body member names. Besides http_designs.c, shaped links (http_shape.c) and BVH
- * uploads (http_bvh.c) use them. Loading a design as the caller sees it is
- * authorization's (http_design_load(), http_access.h).
+ * body member names. The handlers are split by subsystem: design CRUD (http_designs.c),
+ * the motion and its cache (http_design_motion.c), the step tree and checkout
+ * (http_design_steps.c), export (http_design_export.c), candidate search
+ * (http_design_candidates.c), commits (http_design_commit.c), shaped links
+ * (http_shape.c) and BVH uploads (http_bvh.c). Loading a design as the caller sees it
+ * is authorization's (http_design_load(), http_access.h).
  *
  * Concurrency: every change names the design version it was based on (the "version"
  * field or If-Match); the store compares it in the same UPDATE that bumps it, so of two

@@ -1,6 +1,6 @@
 /*
  * Rate limits by token buckets (http_rate.c): sign-ins and sign-ups (http_auth.c) and
- * candidate searches (http_designs.c). Safe from any thread.
+ * candidate searches (http_design_candidates.c). Safe from any thread.
  */
 #ifndef LK_HTTP_RATE_H
 #define LK_HTTP_RATE_H
