@@ -41,6 +41,14 @@ struct MHD_Response {
 };
 
 static struct MHD_Daemon *the_daemon;
+
+static void free_kvs(struct fake_kv *kv, int n)
+{
+    for (int i = 0; i < n; i++) {
+        free(kv[i].key);
+        free(kv[i].value);
+    }
+}
 const char *fake_mhd_file_root;
 
 /* ------------------------------------------------------------------------------------ */
@@ -236,10 +244,7 @@ void MHD_destroy_response(struct MHD_Response *response)
         free(response->buf);
     if (response->fd >= 0)
         close(response->fd);
-    for (int i = 0; i < response->n_headers; i++) {
-        free(response->headers[i].key);
-        free(response->headers[i].value);
-    }
+    free_kvs(response->headers, response->n_headers);
     free(response);
 }
 
@@ -279,10 +284,7 @@ const char *fake_response_header(const struct fake_response *resp, const char *n
 
 void fake_response_release(struct fake_response *resp)
 {
-    for (int i = 0; i < resp->n_headers; i++) {
-        free(resp->headers[i].key);
-        free(resp->headers[i].value);
-    }
+    free_kvs(resp->headers, resp->n_headers);
     free(resp->body);
     memset(resp, 0, sizeof *resp);
 }
@@ -473,18 +475,9 @@ void fake_request_release(struct fake_request *rq)
     free(rq->method);
     free(rq->url);
     free(rq->version);
-    for (int i = 0; i < rq->n_headers; i++) {
-        free(rq->headers[i].key);
-        free(rq->headers[i].value);
-    }
-    for (int i = 0; i < rq->n_cookies; i++) {
-        free(rq->cookies[i].key);
-        free(rq->cookies[i].value);
-    }
-    for (int i = 0; i < rq->n_args; i++) {
-        free(rq->args[i].key);
-        free(rq->args[i].value);
-    }
+    free_kvs(rq->headers, rq->n_headers);
+    free_kvs(rq->cookies, rq->n_cookies);
+    free_kvs(rq->args, rq->n_args);
     memset(rq, 0, sizeof *rq);
 }
 

@@ -8,14 +8,14 @@
  * as POST /api/v1/projects/{project}/designs does.
  *
  * Properties: a refusal names a known code (too_deep whenever the raw nesting is past
- * the limit); an accepted body is an object that serialises and parses again to an
- * equal value; the shape check accepts exactly the bodies a plain reimplementation
- * accepts, and its 400 answers are well-formed JSON errors naming the field.
+ * the limit); an accepted body is an object whose nesting is what the raw scan
+ * (lk_io_json_depth) found, and that serialises and parses again to an equal value;
+ * the shape check accepts exactly the bodies a plain reimplementation accepts, and its
+ * 400 answers are well-formed JSON errors naming the field.
  */
 #include <string.h>
 
 #include "fuzz.h"
-#include "http/handlers.h"
 #include "http/http.h"
 #include "lk/io.h"
 #include "store/store.h"
@@ -32,6 +32,28 @@ int LLVMFuzzerInitialize(int *argc, char ***argv)
     return 0;
 }
 
+/* Does member type `t` take `v`? Written from the JSON side, unlike http_json.c. */
+static int takes(enum http_ftype t, const json_t *v)
+{
+    switch (json_typeof(v)) {
+    case JSON_STRING:
+        return t == HTTP_F_STRING || t == HTTP_F_ID;
+    case JSON_INTEGER:
+        return t == HTTP_F_INT || t == HTTP_F_NUMBER;
+    case JSON_REAL:
+        return t == HTTP_F_NUMBER;
+    case JSON_TRUE:
+    case JSON_FALSE:
+        return t == HTTP_F_BOOL;
+    case JSON_OBJECT:
+        return t == HTTP_F_OBJECT;
+    case JSON_ARRAY:
+        return t == HTTP_F_ARRAY;
+    default:
+        return 0;
+    }
+}
+
 /* Does `body` fit `s`? The rule of http_check_body, written out again. */
 static int fits(const json_t *body, const struct http_schema *s)
 {
@@ -43,33 +65,7 @@ static int fits(const json_t *body, const struct http_schema *s)
         for (int i = 0; i < s->n; i++)
             if (strcmp(s->fields[i].name, key) == 0)
                 f = &s->fields[i];
-        if (!f)
-            return 0;
-        if (json_is_null(v))
-            continue;
-        int ok = 0;
-        switch (f->type) {
-        case HTTP_F_STRING:
-        case HTTP_F_ID:
-            ok = json_is_string(v);
-            break;
-        case HTTP_F_INT:
-            ok = json_is_integer(v);
-            break;
-        case HTTP_F_NUMBER:
-            ok = json_is_number(v);
-            break;
-        case HTTP_F_BOOL:
-            ok = json_is_boolean(v);
-            break;
-        case HTTP_F_OBJECT:
-            ok = json_is_object(v);
-            break;
-        case HTTP_F_ARRAY:
-            ok = json_is_array(v);
-            break;
-        }
-        if (!ok)
+        if (!f || !(json_is_null(v) || takes(f->type, v)))
             return 0;
     }
     for (int i = 0; i < s->n; i++) {
@@ -80,14 +76,35 @@ static int fits(const json_t *body, const struct http_schema *s)
     return 1;
 }
 
+/* Nesting depth of a parsed value: what the raw scan must find in accepted text. */
+static int tree_depth(const json_t *v)
+{
+    int deepest = 0;
+    size_t i;
+    const char *key;
+    json_t *m;
+    if (json_is_object(v))
+        json_object_foreach((json_t *)v, key, m)
+        {
+            int d = tree_depth(m);
+            deepest = d > deepest ? d : deepest;
+        }
+    else if (json_is_array(v))
+        json_array_foreach(v, i, m)
+        {
+            int d = tree_depth(m);
+            deepest = d > deepest ? d : deepest;
+        }
+    else
+        return 0;
+    return deepest + 1;
+}
+
 static void release(struct http_request *rq)
 {
-    json_decref(rq->resp);
-    free(rq->resp_text);
+    http_answer_reset(rq);
     for (int i = 0; i < rq->n_headers; i++)
         free(rq->headers[i].value);
-    rq->resp = NULL;
-    rq->resp_text = NULL;
     rq->n_headers = 0;
 }
 
@@ -200,6 +217,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     }
     FUZZ_CHECK(json_is_object(body), "accepted a non-object");
     FUZZ_CHECK(depth <= HTTP_MAX_DEPTH, "accepted nesting %d", depth);
+    FUZZ_CHECK(tree_depth(body) == depth, "the raw scan found depth %d, the document has %d",
+               depth, tree_depth(body));
 
     char *text = json_dumps(body, JSON_COMPACT | JSON_ENSURE_ASCII);
     FUZZ_CHECK(text != NULL, "accepted body does not serialise");

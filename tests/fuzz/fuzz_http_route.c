@@ -12,21 +12,6 @@
 #include "fuzz.h"
 #include "http/http.h"
 
-static unsigned method_bit(const char *m)
-{
-    if (!strcmp(m, "GET") || !strcmp(m, "HEAD"))
-        return HTTP_GET;
-    if (!strcmp(m, "POST"))
-        return HTTP_POST;
-    if (!strcmp(m, "PATCH"))
-        return HTTP_PATCH;
-    if (!strcmp(m, "DELETE"))
-        return HTTP_DELETE;
-    if (!strcmp(m, "PUT"))
-        return HTTP_PUT;
-    return 0;
-}
-
 /* The pattern with its {parameters} replaced by `vals`, in `out`. */
 static void expand(const char *pattern, char *const *vals, int np, char *out, size_t n)
 {
@@ -96,7 +81,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     int idx = http_route_match(method, path, rq.pathbuf, sizeof rq.pathbuf, rq.pnames,
                                rq.pvals, &rq.nparams, &allow);
     FUZZ_CHECK(idx >= -2 && idx < http_n_routes, "index %d", idx);
-    unsigned m = method_bit(method);
+    unsigned m = (unsigned)http_method_parse(method);
     if (idx >= 0) {
         const struct http_route *r = &http_routes[idx];
         FUZZ_CHECK((unsigned)r->method == m, "%s matched a %s route", method,

@@ -1,11 +1,11 @@
 /*
- * Stand-ins for the handlers of http_teams.c, http_designs.c and http_jobs.c (every
+ * Stand-ins for the handlers of http_teams.c, the design files and http_jobs.c (every
  * handler in handlers.h outside the files the harness links), which need a database and
- * worker threads. Each checks what the dispatcher promises a handler (the
- * caller is authenticated when the route says so, a cookie write passed the CSRF check,
- * the body has the route's shape), then does what the real handlers do first with the
- * request (path ids, string members, query arguments) and answers the route's success
- * status with a small JSON body.
+ * worker threads. Each checks what the dispatcher promises a handler (the caller is
+ * authenticated when the route says so, a cookie write passed the CSRF check, the body
+ * has the route's shape), then does what the real handlers do first with the request
+ * (path ids, string members, query arguments) through the real request API, and answers
+ * the route's success status with a small JSON body.
  */
 #include <string.h>
 
@@ -15,47 +15,24 @@
 #include "http/http_routes.h"
 #include "store/store.h"
 
-static int is_type(enum http_ftype t, const json_t *v)
-{
-    switch (t) {
-    case HTTP_F_STRING:
-    case HTTP_F_ID:
-        return json_is_string(v);
-    case HTTP_F_INT:
-        return json_is_integer(v);
-    case HTTP_F_NUMBER:
-        return json_is_number(v);
-    case HTTP_F_BOOL:
-        return json_is_boolean(v);
-    case HTTP_F_OBJECT:
-        return json_is_object(v);
-    case HTTP_F_ARRAY:
-        return json_is_array(v);
-    }
-    return 0;
-}
-
+/* The body reached the handler with the route's shape: the real shape check, run again
+ * on a scratch request, accepts it. */
 static void check_shape(const struct http_request *rq, const struct http_schema *s)
 {
     FUZZ_CHECK(json_is_object(rq->json), "handler of %s ran without a body object",
                rq->route_label);
-    const char *key;
-    json_t *v;
-    json_object_foreach(rq->json, key, v)
-    {
-        const struct http_field *f = NULL;
-        for (int i = 0; i < s->n; i++)
-            if (strcmp(s->fields[i].name, key) == 0)
-                f = &s->fields[i];
-        FUZZ_CHECK(f != NULL, "%s: unknown member '%s' reached the handler",
-                   rq->route_label, key);
-        FUZZ_CHECK(json_is_null(v) || is_type(f->type, v),
-                   "%s: member '%s' of wrong type", rq->route_label, key);
-    }
-    for (int i = 0; i < s->n; i++)
-        if (s->fields[i].required)
-            FUZZ_CHECK(http_body(rq, s->fields[i].name) != NULL,
-                       "%s: required '%s' missing", rq->route_label, s->fields[i].name);
+    struct http_request probe;
+    memset(&probe, 0, sizeof probe);
+    probe.json = rq->json;
+    probe.resp_fd = -1;
+    probe.method = rq->method;
+    probe.route_label = rq->route_label;
+    int st = http_check_body(&probe, s);
+    const json_t *e = json_object_get(probe.resp, "error");
+    FUZZ_CHECK(st == 0, "%s: a body of the wrong shape reached the handler (%s: %s)",
+               rq->route_label, json_string_value(json_object_get(e, "code")),
+               json_string_value(json_object_get(e, "message")));
+    http_answer_reset(&probe);
 }
 
 static int stub(struct http_request *rq)
