@@ -337,6 +337,14 @@ class World:
 WORLD = []
 
 
+def new_design(w, name, client="editor"):
+    """A design of the satyr in project P, made by `client`: its "design" object."""
+    r = expect(w.c[client].post("/api/v1/projects/%s/designs" % w.project,
+                                {"name": name, "assembly": satyr()}), 201,
+               what="design " + name)
+    return r.json["design"]
+
+
 def world():
     if not WORLD:
         d = Daemon("main").start()
@@ -494,6 +502,83 @@ def openapi_agrees_with_router():
         check(path in paths and method in paths[path], "%s %s not documented" % (method, path))
     # An undocumented path is not routed.
     expect(w.anon.get("/api/v1/undocumented"), 404, "no_route")
+
+
+def front_end_routes():
+    """(method, path pattern with {} for parameters) of every service route the front end
+    (web/api.js) and the browser tests (web/test/browser.test.js) call."""
+    def pattern(template):
+        t = template.replace("${BASE}", "/api/v1").replace("${state.base}", "")
+        # A ${...} that does not fill a whole path segment starts the query part.
+        t = re.split(r"\?|(?<!/)\$\{", t, maxsplit=1)[0]
+        return re.sub(r"\$\{[^}]*\}", "{}", t)
+
+    found = set()
+    with open(os.path.join(ROOT, "web", "api.js")) as f:
+        js = f.read()
+    verbs = {"get": "GET", "post": "POST", "patch": "PATCH", "del": "DELETE"}
+    for verb, t in re.findall(r"\b(get|post|patch|del)\(\s*`([^`]+)`", js):
+        found.add((verbs[verb], pattern(t)))
+    for method, t in re.findall(r"request\('(\w+)',\s*`([^`]+)`", js):
+        found.add((method, pattern(t)))
+    for t in re.findall(r"EventSource\(`([^`]+)`", js):
+        found.add(("GET", pattern(t)))
+    n_api = len(found)
+    with open(os.path.join(ROOT, "web", "test", "browser.test.js")) as f:
+        js = f.read()
+    calls = r"\b(?:http|routeMissing)\((?:t,\s*)?'(\w+)',\s*[`']([^`']+)[`']"
+    for method, t in re.findall(calls, js):
+        found.add((method, pattern(t)))
+    for t, method in re.findall(r"fetch\(`([^`]+)`,\s*\{\s*method:\s*'(\w+)'", js):
+        found.add((method, pattern(t)))
+    return n_api, sorted(p for p in found if p[1].startswith("/api/"))
+
+
+@test
+def front_end_routes_are_served():
+    """Every route web/api.js and the browser tests use is in the route table, and with a
+    body of its declared shape reaches a handler that answers it: no 501, no missing
+    route, so that the browser tests never have a reason to skip."""
+    w = world()
+    doc = expect(w.anon.get("/api/openapi.json"), 200).json
+    table = {}
+    for path, item in doc["paths"].items():
+        for method, op in item.items():
+            table[(method.upper(), re.sub(r"\{[a-z]+\}", "{}", path))] = op
+    n_api, routes = front_end_routes()
+    check(n_api >= 30, "only %d routes read from web/api.js: does the parser still fit?"
+          % n_api)
+    for method, path in routes:
+        check((method, path) in table, "%s %s (front end) is not in the route table"
+              % (method, path))
+    # A user of its own, so that nothing the other tests use changes; signing out last.
+    email, _ = sign_up(w.anon, "front-end")
+    c = w.d.client(sign_in(w.anon, email))
+    routes.sort(key=lambda r: r == ("DELETE", "/api/v1/sessions/current"))
+    samples = {"string": "x", "integer": 1, "number": 1, "boolean": True, "object": {},
+               "array": []}
+    for method, path in routes:
+        body = None
+        op = table[(method, path)]
+        if "requestBody" in op:
+            ref = op["requestBody"]["content"]["application/json"]["schema"]["$ref"]
+            schema = doc["components"]["schemas"][ref.rsplit("/", 1)[1]]
+            body = {}
+            for name in schema["required"]:
+                prop = schema["properties"][name]
+                body[name] = "999999999" if "pattern" in prop else samples[prop["type"]]
+        r = c.req(method, path.replace("{}", "999999999"), body)
+        check(r.status != 501 and r.status < 500, "%s %s answered %r" % (method, path, r))
+        check(r.code not in ("no_route", "method_not_allowed", "missing_body",
+                             "missing_field", "wrong_type", "unknown_field"),
+              "%s %s did not reach its handler: %r" % (method, path, r))
+    # The bundled examples the front end lists (static files, not routes) are there.
+    with open(os.path.join(ROOT, "web", "examples", "index.json")) as f:
+        examples = json.load(f)["examples"]
+    check(len(examples) > 0, "web/examples/index.json lists nothing")
+    for e in examples:
+        check(os.path.isfile(os.path.join(ROOT, "web", "examples", e["file"])),
+              "web/examples/%s is listed but missing" % e["file"])
 
 
 @test
@@ -969,9 +1054,8 @@ def design_invalid_assembly():
 def checkout_versions_and_branches():
     w = world()
     ed = w.c["editor"]
-    r = expect(ed.post("/api/v1/projects/%s/designs" % w.project,
-                       {"name": "co", "assembly": satyr()}), 201)
-    did, root = r.json["design"]["id"], r.json["design"]["step"]
+    d = new_design(w, "co")
+    did, root = d["id"], d["step"]
     url = "/api/v1/designs/%s/checkout" % did
     r = expect(ed.post(url, {"version": 1, "step": root}), 200)
     eq(r.json["design"]["version"], 2, "version after checkout")
@@ -995,9 +1079,8 @@ def checkout_versions_and_branches():
 def two_clients_one_version():
     w = world()
     ed, own = w.c["editor"], w.c["owner"]
-    r = expect(ed.post("/api/v1/projects/%s/designs" % w.project,
-                       {"name": "race", "assembly": satyr()}), 201)
-    did, root = r.json["design"]["id"], r.json["design"]["step"]
+    d = new_design(w, "race")
+    did, root = d["id"], d["step"]
     url = "/api/v1/designs/%s/checkout" % did
     for round_ in range(5):
         v = own.get("/api/v1/designs/" + did).json["design"]["version"]
@@ -1058,12 +1141,10 @@ def first_valid(cands, skip=0):
 def design_session_search_commit_undo_branch():
     w = world()
     ed = w.c["editor"]
-    r = expect(ed.post("/api/v1/projects/%s/designs" % w.project,
-                       {"name": "session", "assembly": satyr()}), 201)
-    did = r.json["design"]["id"]
+    design = new_design(w, "session")
+    did = design["id"]
     base = "/api/v1/designs/" + did
-    chain = [r.json["design"]["step"]]
-    design = r.json["design"]
+    chain = [design["step"]]
     while design["motors_remaining"]:
         motor = design["motors_remaining"][0]
         r = expect(ed.post(base + "/candidates", {"motor": motor, "count": 4, "seed": 7}), 200,
@@ -1133,9 +1214,8 @@ def design_assembly(c, did):
 def commit_errors():
     w = world()
     ed = w.c["editor"]
-    r = expect(ed.post("/api/v1/projects/%s/designs" % w.project,
-                       {"name": "commit errors", "assembly": satyr()}), 201)
-    did, v = r.json["design"]["id"], r.json["design"]["version"]
+    d = new_design(w, "commit errors")
+    did, v = d["id"], d["version"]
     base = "/api/v1/designs/" + did
     expect(ed.post(base + "/steps", {"version": v, "candidate": 0}), 409, "no_search",
            "candidate")
@@ -1565,9 +1645,7 @@ def job_runs_to_a_result_step():
 def job_validation_and_nothing_to_optimize():
     w = world()
     ed = w.c["editor"]
-    r = expect(ed.post("/api/v1/projects/%s/designs" % w.project,
-                       {"name": "raw", "assembly": satyr()}), 201)
-    base = "/api/v1/designs/" + r.json["design"]["id"]
+    base = "/api/v1/designs/" + new_design(w, "raw")["id"]
     expect(ed.post(base + "/optimize", {"evals": 100, "seed": 1}), 409, "nothing_to_optimize")
     expect(ed.post(base + "/optimize", {"evals": 0, "seed": 1}), 422, "invalid_field", "evals")
     expect(ed.post(base + "/optimize", {"evals": 10, "seed": -1}), 422, "invalid_field", "seed")
