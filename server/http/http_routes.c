@@ -21,11 +21,6 @@
     static const struct http_schema ident = {                                            \
         title, ident##_fields, (int)(sizeof ident##_fields / sizeof ident##_fields[0])}
 
-/* Members that several bodies have. */
-#define F_VERSION \
-    {"version", HTTP_F_INT, 0, "the design version this is based on (or If-Match)"}
-#define F_LEASE {"lease", HTTP_F_INT, 1, "the lease token from the job spec (fencing)"}
-
 SCHEMA(http_s_signup, "SignUp", {"email", HTTP_F_STRING, 1, "email address, unique"},
        {"password", HTTP_F_STRING, 1, "at least 8 and at most 1024 bytes"},
        {"name", HTTP_F_STRING, 1, "display name, 1 to 200 bytes"});
@@ -48,7 +43,7 @@ SCHEMA(http_s_design_create, "DesignCreate", {"name", HTTP_F_STRING, 1, "design 
        {"assembly", HTTP_F_OBJECT, 1,
         "a linkage-assembly document (FORMAT.md), the input"});
 SCHEMA(http_s_checkout, "Checkout",
-       F_VERSION,
+       {"version", HTTP_F_INT, 0, "the design version this is based on (or If-Match)"},
        {"step", HTTP_F_ID, 1, "the step to make current"});
 SCHEMA(http_s_candidates, "CandidateSearch",
        {"motor", HTTP_F_STRING, 1, "motor to replace"},
@@ -57,7 +52,7 @@ SCHEMA(http_s_candidates, "CandidateSearch",
        {"count", HTTP_F_INT, 0, "candidates wanted"},
        {"seed", HTTP_F_INT, 0, "search seed"});
 SCHEMA(http_s_commit, "StepCommit",
-       F_VERSION,
+       {"version", HTTP_F_INT, 0, "the design version this is based on (or If-Match)"},
        {"candidate", HTTP_F_INT, 0, "index into the last search on the current step"},
        {"auxiliary", HTTP_F_OBJECT, 0, "an auxiliary link to add"});
 SCHEMA(http_s_optimize, "Optimize", {"evals", HTTP_F_INT, 1, "evaluation budget"},
@@ -66,19 +61,19 @@ SCHEMA(http_s_optimize, "Optimize", {"evals", HTTP_F_INT, 1, "evaluation budget"
        {"not_before", HTTP_F_STRING, 0,
         "ISO 8601 time before which the job does not start"});
 SCHEMA(http_s_job_progress, "JobProgress",
-       F_LEASE,
+       {"lease", HTTP_F_INT, 1, "the lease token from the job spec (fencing)"},
        {"progress", HTTP_F_OBJECT, 1,
         "generation, evaluations, best, mean, sigma, marker_rms, sigma_min_min, terms"},
        {"checkpoint", HTTP_F_STRING, 1, "the optimizer state after it, base64"});
 SCHEMA(http_s_job_result, "JobResult",
-       F_LEASE,
+       {"lease", HTTP_F_INT, 1, "the lease token from the job spec (fencing)"},
        {"assembly", HTTP_F_OBJECT, 0, "the optimized linkage-assembly document"},
        {"summary", HTTP_F_OBJECT, 0, "terms before and after, evaluations, seed, stop"},
        {"progress", HTTP_F_OBJECT, 0, "the final progress"},
        {"error", HTTP_F_STRING, 0, "why the run failed (instead of an assembly)"});
 
 SCHEMA(http_s_design_shape, "DesignShape",
-       F_VERSION,
+       {"version", HTTP_F_INT, 0, "the design version this is based on (or If-Match)"},
        {"tension", HTTP_F_NUMBER, 0, "tension of every link, 0 (straight) to 100, default 1"},
        {"links", HTTP_F_OBJECT, 0, "per-link tensions {\"component id\": tension}"});
 SCHEMA(http_s_design_bvh, "DesignFromBvh", {"name", HTTP_F_STRING, 1, "design name"},
