@@ -63,7 +63,8 @@ int http_forbidden(struct http_request *rq, const char *need)
     return http_error(rq, 403, "forbidden", "this needs the %s role in the team", need);
 }
 
-int http_require_role(struct http_request *rq, enum store_role have, enum store_role need)
+int http_require_role(struct http_request *rq, enum store_role have,
+                      enum store_role need)
 {
     return have >= need ? 0 : http_forbidden(rq, store_role_name(need));
 }
@@ -78,7 +79,8 @@ static int loaded(struct http_request *rq, const char *kind, int64_t id, int rc)
 {
     char what[32];
     if (rc == STORE_NOTFOUND)
-        return http_error(rq, 404, "not_found", "%s '%lld' not found", kind, (long long)id);
+        return http_error(rq, 404, "not_found", "%s '%lld' not found", kind,
+                          (long long)id);
     if (rc == STORE_OK)
         return 0;
     snprintf(what, sizeof what, "%s get", kind);

@@ -21,7 +21,8 @@
 int http_csrf_check(struct http_request *rq);
 
 /* 0 when the caller's role `have` is at least `need`, else 403 "forbidden". */
-int http_require_role(struct http_request *rq, enum store_role have, enum store_role need);
+int http_require_role(struct http_request *rq, enum store_role have,
+                      enum store_role need);
 
 /* Answer 403 "forbidden": the caller's role is below `need` ("editor", "owner"). */
 int http_forbidden(struct http_request *rq, const char *need);

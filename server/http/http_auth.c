@@ -401,8 +401,8 @@ int http_h_token_create(struct http_request *rq)
                                 API_MAX_DAYS);
     char secret[SECRET_MAX];
     struct store_token t;
-    if (issue_token(rq, rq->user_id, STORE_TOKEN_API, name, days * 86400, API_IDLE, secret,
-                    &t) != 0)
+    if (issue_token(rq, rq->user_id, STORE_TOKEN_API, name, days * 86400, API_IDLE,
+                    secret, &t) != 0)
         return rq->status;
     return http_json(
         rq, 201, json_pack("{s:o, s:s}", "api_token", token_json(&t), "token", secret));

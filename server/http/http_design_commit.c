@@ -229,7 +229,8 @@ int http_h_design_commit(struct http_request *rq)
     }
     lk_motion_release(&mb);
 
-    rc = http_design_add_step(rq, &d, version, cand ? "candidate" : "auxiliary", &b, summary);
+    const char *kind = cand ? "candidate" : "auxiliary";
+    rc = http_design_add_step(rq, &d, version, kind, &b, summary);
     lk_assembly_release(&b);
     return rc;
 }

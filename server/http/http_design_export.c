@@ -25,8 +25,8 @@ static void file_name(const char *name, char *out, size_t n)
 }
 
 /* Content-Disposition: attachment, named after the design and step `step`, `ext`. */
-static void attachment(struct http_request *rq, const struct store_design *d, int64_t step,
-                       const char *ext)
+static void attachment(struct http_request *rq, const struct store_design *d,
+                       int64_t step, const char *ext)
 {
     char fname[STORE_NAME_MAX + 1], disp[STORE_NAME_MAX + 64];
     file_name(d->name, fname, sizeof fname);

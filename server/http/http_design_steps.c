@@ -48,7 +48,8 @@ int http_h_design_checkout(struct http_request *rq)
 {
     struct store_design d;
     int64_t version, step;
-    if (http_design_load(rq, &d) != 0 || http_require_role(rq, d.role, STORE_EDITOR) != 0 ||
+    if (http_design_load(rq, &d) != 0 ||
+        http_require_role(rq, d.role, STORE_EDITOR) != 0 ||
         http_design_base_version(rq, &version) != 0)
         return rq->status;
     const char *sid = json_string_value(http_body(rq, "step"));

@@ -172,9 +172,11 @@ char *http_design_joint_motors(const struct lk_assembly *a)
     return text;
 }
 
-int http_design_new_in(struct http_request *rq, struct store_project *p, const char **name)
+int http_design_new_in(struct http_request *rq, struct store_project *p,
+                       const char **name)
 {
-    if (http_project_load(rq, p) != 0 || http_require_role(rq, p->role, STORE_EDITOR) != 0)
+    if (http_project_load(rq, p) != 0 ||
+        http_require_role(rq, p->role, STORE_EDITOR) != 0)
         return rq->status;
     *name = json_string_value(http_body(rq, "name"));
     return http_check_string(rq, "name", *name, 1, STORE_NAME_MAX);

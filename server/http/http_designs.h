@@ -42,7 +42,8 @@ int http_design_current(struct http_request *rq, const struct store_design *d,
 
 /* The project {project} a new design goes in, the caller an editor there, and the
  * design's name (the body's "name", borrowed): 0, or 404 / 403 / 422 answered. */
-int http_design_new_in(struct http_request *rq, struct store_project *p, const char **name);
+int http_design_new_in(struct http_request *rq, struct store_project *p,
+                       const char **name);
 
 /*
  * Create design `name` in project `p` from assembly `a` (released here) with its summary

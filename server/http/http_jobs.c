@@ -82,9 +82,9 @@ static json_t *job_json(const struct store_job *j)
         time_or_null(j->not_before), "progress", prog ? prog : json_object(),
         "result_step", j->result_step ? http_id_json(j->result_step) : NULL, "error",
         j->error ? json_string(j->error) : NULL, "cancel_requested", j->cancel_requested,
-        "pause_requested", j->pause_requested, "created_at", http_time_json(j->created_at),
-        "started_at", time_or_null(j->started_at), "finished_at",
-        time_or_null(j->finished_at), "slurm", slurm);
+        "pause_requested", j->pause_requested, "created_at",
+        http_time_json(j->created_at), "started_at", time_or_null(j->started_at),
+        "finished_at", time_or_null(j->finished_at), "slurm", slurm);
 }
 
 int http_h_optimize(struct http_request *rq)
@@ -325,11 +325,11 @@ int http_h_job_spec(struct http_request *rq)
                                     : http_internal(rq, "job spec");
     }
     json_t *body = json_pack(
-        "{s:o, s:I, s:o, s:o, s:I, s:I, s:o, s:o, s:o}", "job", http_id_json(j.id), "lease",
-        (json_int_t)j.lease_token, "design", http_id_json(j.design_id), "step",
-        http_id_json(j.step_id), "evals", (json_int_t)j.evals, "seed", (json_int_t)j.seed,
-        "assembly", a, "checkpoint", ck ? json_string(ck) : json_null(), "progress",
-        prog ? prog : json_object());
+        "{s:o, s:I, s:o, s:o, s:I, s:I, s:o, s:o, s:o}", "job", http_id_json(j.id),
+        "lease", (json_int_t)j.lease_token, "design", http_id_json(j.design_id), "step",
+        http_id_json(j.step_id), "evals", (json_int_t)j.evals, "seed",
+        (json_int_t)j.seed, "assembly", a, "checkpoint",
+        ck ? json_string(ck) : json_null(), "progress", prog ? prog : json_object());
     free(ck);
     store_job_release(&j);
     return http_json(rq, 200, body);

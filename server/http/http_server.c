@@ -409,11 +409,11 @@ static void completed_cb(void *cls, struct MHD_Connection *conn, void **con_cls,
     if (!rq->queued)
         rq->status = 0; /* the client went away before an answer */
     http_log_request(rq, secs);
-    if (rq->queued)
-        http_metrics_record(rq->route,
-                            rq->route >= 0 ? http_method_name(http_routes[rq->route].method)
-                                           : "any",
-                            rq->route_label, rq->status, secs);
+    if (rq->queued) {
+        const char *method =
+            rq->route >= 0 ? http_method_name(http_routes[rq->route].method) : "any";
+        http_metrics_record(rq->route, method, rq->route_label, rq->status, secs);
+    }
     request_free(rq);
     atomic_fetch_sub(&srv->inflight, 1);
 }
@@ -451,7 +451,8 @@ struct http_server *http_server_start(const struct http_config *cfg, int *port, 
         s4->sin_port = htons((uint16_t)cfg->port);
     void *addr = v6 ? (void *)&s6->sin6_addr : (void *)&s4->sin_addr;
     if (inet_pton(ss.ss_family, cfg->bind, addr) != 1) {
-        snprintf(err, errn, "--bind: '%s' is not an IPv%d address", cfg->bind, v6 ? 6 : 4);
+        snprintf(err, errn, "--bind: '%s' is not an IPv%d address", cfg->bind,
+                 v6 ? 6 : 4);
         return NULL;
     }
     if (v6)

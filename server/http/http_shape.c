@@ -61,7 +61,8 @@ int http_h_design_shape(struct http_request *rq)
 {
     struct store_design d;
     int64_t version;
-    if (http_design_load(rq, &d) != 0 || http_require_role(rq, d.role, STORE_EDITOR) != 0 ||
+    if (http_design_load(rq, &d) != 0 ||
+        http_require_role(rq, d.role, STORE_EDITOR) != 0 ||
         http_design_base_version(rq, &version) != 0)
         return rq->status;
     json_t *jt = http_body(rq, "tension");

@@ -217,8 +217,9 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     }
     FUZZ_CHECK(json_is_object(body), "accepted a non-object");
     FUZZ_CHECK(depth <= HTTP_MAX_DEPTH, "accepted nesting %d", depth);
-    FUZZ_CHECK(tree_depth(body) == depth, "the raw scan found depth %d, the document has %d",
-               depth, tree_depth(body));
+    int nesting = tree_depth(body);
+    FUZZ_CHECK(nesting == depth, "the raw scan found depth %d, the document has %d", depth,
+               nesting);
 
     char *text = json_dumps(body, JSON_COMPACT | JSON_ENSURE_ASCII);
     FUZZ_CHECK(text != NULL, "accepted body does not serialise");
