@@ -87,11 +87,14 @@ json_t *lk_io_optrun_summary_to_json(const struct lk_optrun_result *r, long long
 json_t *lk_io_parse(const char *text, size_t len, struct lk_error *err);
 
 /*
- * The nesting depth of JSON text (brackets outside strings), for refusing a document
- * nested too deep before a parser builds it: the deepest level, or the first level past
- * `cap`, where the scan stops (then its 1-based `line` and `col`, each may be NULL).
+ * Nesting depth of JSON text, from its brackets outside strings and without parsing, so
+ * that a document nested deeper than `limit` is refused before jansson builds it (the
+ * one such scan: lk_io_parse() and the daemon's body parser use it). Counting stops at
+ * the first bracket past `limit`: the result is the deepest nesting, at most limit + 1,
+ * and when it is over `limit`, `*line` and `*col` (either may be NULL) locate that
+ * bracket, from 1.
  */
-int lk_io_json_depth(const char *text, size_t len, int cap, int *line, int *col);
+int lk_io_json_depth(const char *text, size_t len, int limit, int *line, int *col);
 
 /*
  * Out-of-memory tracking for jansson, whose setters fail quietly: when an allocation

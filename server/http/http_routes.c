@@ -1,14 +1,16 @@
 /*
- * The route table of linkaged: every endpoint with its method, path pattern, handler,
- * body limit, authentication and body shape; the matcher; the table's self-check; and
- * the OpenAPI 3.1 document, generated from the table so that the two cannot disagree.
+ * The route table of linkaged (http_routes.h): every endpoint with its method, path
+ * pattern, handler, body limit, authentication and body shape; the matcher; the table's
+ * self-check; and the OpenAPI 3.1 document, generated from the table so that the two
+ * cannot disagree, with the handler that serves it (the one handler that reads the
+ * table, so it lives beside it).
  */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "http/handlers.h"
-#include "http/http.h"
+#include "http/http_routes.h"
 
 /* ------------------------------------------------------------------------------------ */
 /* Body shapes                                                                          */
@@ -16,7 +18,7 @@
 
 #define SCHEMA(ident, title, ...)                                                        \
     static const struct http_field ident##_fields[] = {__VA_ARGS__};                     \
-    const struct http_schema ident = {                                                   \
+    static const struct http_schema ident = {                                            \
         title, ident##_fields, (int)(sizeof ident##_fields / sizeof ident##_fields[0])}
 
 SCHEMA(http_s_signup, "SignUp", {"email", HTTP_F_STRING, 1, "email address, unique"},
@@ -229,38 +231,6 @@ const struct http_route http_routes[] = {
 
 const int http_n_routes = (int)(sizeof http_routes / sizeof http_routes[0]);
 
-const char *http_method_name(enum http_method m)
-{
-    switch (m) {
-    case HTTP_GET:
-        return "GET";
-    case HTTP_POST:
-        return "POST";
-    case HTTP_PATCH:
-        return "PATCH";
-    case HTTP_DELETE:
-        return "DELETE";
-    case HTTP_PUT:
-        return "PUT";
-    }
-    return "?";
-}
-
-static unsigned method_bit(const char *m)
-{
-    if (strcmp(m, "GET") == 0 || strcmp(m, "HEAD") == 0)
-        return HTTP_GET;
-    if (strcmp(m, "POST") == 0)
-        return HTTP_POST;
-    if (strcmp(m, "PATCH") == 0)
-        return HTTP_PATCH;
-    if (strcmp(m, "DELETE") == 0)
-        return HTTP_DELETE;
-    if (strcmp(m, "PUT") == 0)
-        return HTTP_PUT;
-    return 0;
-}
-
 /* ------------------------------------------------------------------------------------ */
 /* Matching                                                                             */
 /* ------------------------------------------------------------------------------------ */
@@ -318,7 +288,7 @@ int http_route_match(const char *method, const char *path, char *buf, size_t buf
             *p = '\0';
             segs[ns++] = p + 1;
         }
-    unsigned m = method_bit(method);
+    unsigned m = (unsigned)http_method_parse(method);
     for (int i = 0; i < http_n_routes; i++) {
         char nm[HTTP_MAX_PARAMS][24];
         char *vs[HTTP_MAX_PARAMS];
@@ -594,4 +564,9 @@ json_t *http_openapi(void)
         "paths", paths, "components", "schemas", schemas, "securitySchemes", "bearer",
         "type", "http", "scheme", "bearer", "cookie", "type", "apiKey", "in", "cookie",
         "name", "lk_session");
+}
+
+int http_h_openapi(struct http_request *rq)
+{
+    return http_json(rq, 200, http_openapi());
 }
