@@ -75,7 +75,13 @@ unsigned long lk_io_json_failures(void);
 /* Read a whole file (at most `max` bytes) into a NUL-terminated buffer; caller frees. */
 char *lk_io_slurp(const char *path, size_t max, size_t *len, struct lk_error *err);
 
-/* Write `len` bytes to `path` atomically (temporary file, fsync, rename). 0 or -errno. */
+/*
+ * Write `len` bytes to `path` without breaking what is there (server/io/file.c): a
+ * regular file (or a new one) is replaced atomically (temporary file in its directory,
+ * fsync, rename) and keeps its mode; a symbolic link is written through to its target; a
+ * character device, a FIFO or /dev/stdout is written directly; "-" is standard output.
+ * 0 or -errno (-EISDIR for a directory, -ENOENT for a missing directory...).
+ */
 int lk_io_write_file(const char *path, const char *data, size_t len);
 
 /* Base64 with padding of `n` bytes (caller frees), NULL when out of memory. */
