@@ -1,12 +1,11 @@
 /*
- * Shared plumbing of the `linkage` command: the subcommand registry, option parsing,
- * error reporting and file helpers.
+ * Shared plumbing of the `linkage` command: the subcommand registry, option parsing
+ * (over include/lk/opts.h), error reporting and file helpers.
  */
-#include <errno.h>
-#include <math.h>
 #include <stdarg.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #include "cli/cli.h"
 #include "lk/io.h"
@@ -40,62 +39,46 @@ int cli_fail_err(const char *cmd, const char *file, const struct lk_error *err)
     return err->code == LK_ENOMEM ? CLI_INTERNAL : CLI_BADINPUT;
 }
 
-int cli_wants_help(int argc, char **argv)
+int cli_parse(const char *cmd, struct lk_opt *opts, int argc, char **argv, int *rc)
 {
-    for (int i = 1; i < argc; i++)
-        if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0)
-            return 1;
-    return 0;
-}
-
-const char *cli_opt_value(int argc, char **argv, int *i, const char *name, int *missing)
-{
-    const char *arg = argv[*i];
-    size_t n = strlen(name);
-    if (strncmp(arg, name, n) != 0)
-        return NULL;
-    if (arg[n] == '=')
-        return arg + n + 1;
-    if (arg[n] != '\0')
-        return NULL;
-    if (*i + 1 >= argc) {
-        *missing = 1;
-        return NULL;
+    char prog[64];
+    snprintf(prog, sizeof prog, "linkage %s", cmd);
+    struct lk_opts spec = {.prog = prog, .opts = opts};
+    for (int i = 0; i < cli_n_commands; i++)
+        if (strcmp(cli_commands[i]->name, cmd) == 0) {
+            spec.usage = cli_commands[i]->usage;
+            spec.tail = cli_commands[i]->tail;
+        }
+    int r = lk_opts_env(&spec);
+    switch (r != LK_OPTS_OK ? r : lk_opts_parse(&spec, argc, argv)) {
+    case LK_OPTS_OK:
+        return 0;
+    case LK_OPTS_HELP:
+        *rc = CLI_OK;
+        return 1;
+    default:
+        *rc = CLI_BADINPUT;
+        return 1;
     }
-    return argv[++*i];
 }
 
-int cli_parse_int(const char *s, long lo, long hi, long *out)
+int cli_parse_read(const char *cmd, struct lk_opt *opts, int argc, char **argv,
+                   struct lk_assembly *a, int *rc)
 {
-    char *end;
-    errno = 0;
-    long v = strtol(s, &end, 10);
-    if (errno || end == s || *end || v < lo || v > hi)
-        return -1;
-    *out = v;
-    return 0;
+    if (cli_parse(cmd, opts, argc, argv, rc))
+        return 1;
+    const struct lk_opt *file = opts;
+    while (file->name && file->kind != LK_OPT_ARG)
+        file++;
+    *rc = cli_read_assembly(cmd, *(const char **)file->dest, a);
+    return *rc != 0;
 }
 
-int cli_parse_double(const char *s, double *out)
+double cli_seconds(void)
 {
-    char *end;
-    errno = 0;
-    double v = strtod(s, &end);
-    if (errno || end == s || *end || !isfinite(v))
-        return -1;
-    *out = v;
-    return 0;
-}
-
-int cli_parse_pair(const char *s, double out[2])
-{
-    char buf[128];
-    const char *comma = strchr(s, ',');
-    if (!comma || (size_t)(comma - s) >= sizeof buf)
-        return -1;
-    memcpy(buf, s, (size_t)(comma - s));
-    buf[comma - s] = '\0';
-    return cli_parse_double(buf, &out[0]) || cli_parse_double(comma + 1, &out[1]) ? -1 : 0;
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return ts.tv_sec + 1e-9 * ts.tv_nsec;
 }
 
 int cli_read_assembly(const char *cmd, const char *path, struct lk_assembly *a)
@@ -106,19 +89,69 @@ int cli_read_assembly(const char *cmd, const char *path, struct lk_assembly *a)
     return 0;
 }
 
+int cli_to_stdout(const char *path)
+{
+    return !path || strcmp(path, "-") == 0 || strcmp(path, "/dev/stdout") == 0;
+}
+
+int cli_write(const char *cmd, const char *path, const void *data, size_t len)
+{
+    if (!path)
+        path = "-";
+    int rc = lk_io_write_file(path, data, len);
+    if (rc == 0)
+        return 0;
+    if (cli_to_stdout(path))
+        return cli_fail(cmd, "cannot write to standard output: %s", strerror(-rc));
+    return cli_fail(cmd, "cannot write %s: %s", path, strerror(-rc));
+}
+
 int cli_write_text(const char *cmd, const char *path, const char *text)
 {
-    if (!path || strcmp(path, "-") == 0) {
-        if (fputs(text, stdout) == EOF || fflush(stdout) != 0) {
-            fprintf(stderr, "linkage %s: cannot write to standard output\n", cmd);
-            return CLI_INTERNAL;
-        }
-        return 0;
-    }
-    int rc = lk_io_write_file(path, text, strlen(text));
-    if (rc) {
-        fprintf(stderr, "linkage %s: cannot write %s: %s\n", cmd, path, strerror(-rc));
+    return cli_write(cmd, path, text, strlen(text));
+}
+
+static char *dump(json_t *o, int precision)
+{
+    return o ? json_dumps(o, JSON_COMPACT | JSON_PRESERVE_ORDER |
+                                 JSON_REAL_PRECISION(precision))
+             : NULL;
+}
+
+int cli_write_json(const char *cmd, const char *path, json_t *doc, int precision)
+{
+    char *text = dump(doc, precision);
+    json_decref(doc);
+    size_t n = text ? strlen(text) : 0;
+    char *line = text ? realloc(text, n + 2) : NULL;
+    if (!line) {
+        free(text);
+        fprintf(stderr, "linkage %s: out of memory\n", cmd);
         return CLI_INTERNAL;
     }
-    return 0;
+    memcpy(line + n, "\n", 2);
+    int rc = cli_write(cmd, path, line, n + 1);
+    free(line);
+    return rc;
+}
+
+int cli_write_assembly(const char *cmd, const char *path, const struct lk_assembly *a)
+{
+    char *text = lk_io_write_assembly(a);
+    if (!text) {
+        fprintf(stderr, "linkage %s: out of memory\n", cmd);
+        return CLI_INTERNAL;
+    }
+    int rc = cli_write_text(cmd, path, text);
+    free(text);
+    return rc;
+}
+
+void cli_print_json(FILE *to, json_t *o, int precision)
+{
+    char *text = dump(o, precision);
+    if (text)
+        fprintf(to, "%s\n", text);
+    free(text);
+    json_decref(o);
 }

@@ -4,20 +4,12 @@
  */
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 
 #include "cli/cli.h"
 #include "lk/bvh.h"
 #include "lk/io.h"
 
 #define MAX_CHAIN 17
-
-static double now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return ts.tv_sec + 1e-9 * ts.tv_nsec;
-}
 
 /* Split "A,B,C" into `names` (pointers into `buf`). Returns the count or -1. */
 static int split_chain(const char *s, char *buf, size_t cap, char **names)
@@ -38,79 +30,65 @@ static int split_chain(const char *s, char *buf, size_t cap, char **names)
     return n;
 }
 
-static int parse_frames(const char *s, long *a, long *b)
+/* "A:B" with A < B into long[2]. 0 or -1. */
+static int parse_frames(const char *s, void *dest)
 {
+    long *ab = dest;
     char buf[64];
     const char *colon = strchr(s, ':');
     if (!colon || (size_t)(colon - s) >= sizeof buf)
         return -1;
     memcpy(buf, s, (size_t)(colon - s));
     buf[colon - s] = '\0';
-    return cli_parse_int(buf, 0, 10000000, a) || cli_parse_int(colon + 1, 0, 10000000, b) ? -1
-                                                                                          : 0;
+    return lk_opts_long(buf, 0, 10000000, &ab[0]) ||
+                   lk_opts_long(colon + 1, 0, 10000000, &ab[1]) || ab[1] <= ab[0]
+               ? -1
+               : 0;
 }
 
-static const char *const PLANES[] = {"sagittal", "frontal", "transverse", "auto"};
+static const char *const PLANES[] = {"sagittal", "frontal", "transverse", "auto", NULL};
+static const char *const AUTO[] = {"auto", NULL};
 
 static int run_import(int argc, char **argv)
 {
-    const char *file = NULL, *out = NULL, *chain = NULL, *v;
+    const char *file = NULL, *out = NULL, *chain = NULL;
     struct lk_bvh_import_options opt = {.plane = LK_BVH_AUTO, .first = -1, .last = -1};
-    long samples = 100, fa = -1, fb = -1;
+    long samples = 100, frames[2] = {-1, -1};
     double scale = 1;
-    int cycle_auto = 0;
-    for (int i = 1; i < argc; i++) {
-        int missing = 0;
-        if ((v = cli_opt_value(argc, argv, &i, "--chain", &missing))) {
-            chain = v;
-        } else if ((v = cli_opt_value(argc, argv, &i, "--plane", &missing))) {
-            int k = -1;
-            for (int p = 0; p < 4; p++)
-                if (strcmp(v, PLANES[p]) == 0)
-                    k = p;
-            if (k < 0)
-                return cli_fail("import-bvh",
-                                "--plane takes sagittal, frontal, transverse or auto, got '%s'",
-                                v);
-            opt.plane = (enum lk_bvh_plane)k;
-        } else if ((v = cli_opt_value(argc, argv, &i, "--frames", &missing))) {
-            if (parse_frames(v, &fa, &fb) || fb <= fa)
-                return cli_fail("import-bvh", "--frames takes A:B with A < B, got '%s'", v);
-        } else if ((v = cli_opt_value(argc, argv, &i, "--cycle", &missing))) {
-            if (strcmp(v, "auto") != 0)
-                return cli_fail("import-bvh", "--cycle takes 'auto', got '%s'", v);
-            cycle_auto = 1;
-        } else if ((v = cli_opt_value(argc, argv, &i, "--samples", &missing))) {
-            if (cli_parse_int(v, 8, LK_MAX_SAMPLES, &samples))
-                return cli_fail("import-bvh",
-                                "--samples takes an integer from 8 to %d, got '%s'",
-                                LK_MAX_SAMPLES, v);
-        } else if ((v = cli_opt_value(argc, argv, &i, "--scale", &missing))) {
-            if (cli_parse_double(v, &scale) || !(scale > 0))
-                return cli_fail("import-bvh", "--scale takes a positive number, got '%s'", v);
-        } else if ((v = cli_opt_value(argc, argv, &i, "--units", &missing))) {
-            opt.units = v;
-        } else if ((v = cli_opt_value(argc, argv, &i, "--name", &missing))) {
-            opt.name = v;
-        } else if ((v = cli_opt_value(argc, argv, &i, "-o", &missing))) {
-            out = v;
-        } else if (missing) {
-            return cli_fail("import-bvh", "%s needs a value", argv[i]);
-        } else if (argv[i][0] == '-' && argv[i][1]) {
-            return cli_fail("import-bvh", "unknown option '%s' (see linkage import-bvh --help)",
-                            argv[i]);
-        } else if (!file) {
-            file = argv[i];
-        } else {
-            return cli_fail("import-bvh", "one FILE only, got '%s' too", argv[i]);
-        }
-    }
-    if (!file)
-        return cli_fail("import-bvh", "missing FILE.bvh (see linkage import-bvh --help)");
-    if (!chain)
-        return cli_fail("import-bvh", "missing --chain J1,J2,...");
-    if (!out)
-        return cli_fail("import-bvh", "missing -o CHARACTER.json");
+    int plane = LK_BVH_AUTO, cycle = 0;
+    struct lk_opt opts[] = {
+        LK_OPT_NEEDED("FILE", &file),
+        {"--chain", "J1,..,Jk", LK_OPT_STRING, &chain, .flags = LK_OPT_REQUIRED,
+         .help = "joint names; each descends from the one before"},
+        {"--plane", "P", LK_OPT_CHOICE, &plane, .choices = PLANES,
+         .help =
+             "sagittal (forward, up), frontal (lateral, up), transverse (forward, "
+             "lateral), or auto: the best-fit plane of the chain's segment directions "
+             "(default)"},
+        {"--frames", "A:B", LK_OPT_CUSTOM, frames, .parse = parse_frames,
+         .what = "A:B with A < B",
+         .help = "the cycle is frames A..B (0-based, inclusive; frame B+1 is back at the "
+                 "pose of frame A)"},
+        {"--cycle", "auto", LK_OPT_CHOICE, &cycle, .choices = AUTO, .what = "'auto'",
+         .help = "find the cycle: autocorrelation period of the joint angles, then the "
+                 "start and length that best close the loop (the default when --frames "
+                 "is absent)"},
+        CLI_OPT_SAMPLES(&samples, "samples per cycle (default 100)"),
+        {"--scale", "S", LK_OPT_POSITIVE, &scale,
+         .help = "multiply every length by S (default 1: BVH units)"},
+        {"--units", "U", LK_OPT_STRING, &opt.units,
+         .help = "the document's `units` (default: none)"},
+        {"--name", "NAME", LK_OPT_STRING, &opt.name,
+         .help = "the character's name (default: FILE's base name)"},
+        {"-o", "CHARACTER", LK_OPT_STRING, &out, .flags = LK_OPT_REQUIRED,
+         .help = "output file (\"-\" for standard output)"},
+        LK_OPT_END};
+    int rc;
+    if (cli_parse("import-bvh", opts, argc, argv, &rc))
+        return rc;
+    long fa = frames[0], fb = frames[1];
+    int cycle_auto = lk_opts_given(opts, "--cycle") > 0;
+    opt.plane = (enum lk_bvh_plane)plane;
     if (cycle_auto && fa >= 0)
         return cli_fail("import-bvh", "--frames and --cycle auto exclude each other");
     char buf[4096], *names[MAX_CHAIN];
@@ -135,31 +113,24 @@ static int run_import(int argc, char **argv)
             *dot = '\0';
         opt.name = name;
     }
-    double t0 = now();
+    double t0 = cli_seconds();
     struct lk_bvh b;
     struct lk_error err;
     lk_error_clear(&err);
     if (lk_bvh_read_file(file, &b, &err) != 0)
         return cli_fail_err("import-bvh", file, &err);
-    double t_parse = now() - t0;
+    double t_parse = cli_seconds() - t0;
     struct lk_assembly a;
     struct lk_bvh_import_report rep;
-    int rc = lk_bvh_import(&b, &opt, &a, &rep, &err);
+    rc = lk_bvh_import(&b, &opt, &a, &rep, &err);
     if (rc) {
         lk_bvh_release(&b);
         return cli_fail_err("import-bvh", file, &err);
     }
-    double t_total = now() - t0;
-    char *text = lk_io_write_assembly(&a);
-    if (!text) {
-        rc = cli_fail("import-bvh", "out of memory");
-        rc = CLI_INTERNAL;
-    } else {
-        rc = cli_write_text("import-bvh", out, text);
-    }
-    free(text);
+    double t_total = cli_seconds() - t0;
+    rc = cli_write_assembly("import-bvh", out, &a);
     if (!rc) {
-        FILE *sum = strcmp(out, "-") == 0 ? stderr : stdout;
+        FILE *sum = cli_to_stdout(out) ? stderr : stdout;
         fprintf(sum,
                 "{\"frames\":%d,\"frame_time\":%.9g,\"joints\":%d,\"channels\":%d,"
                 "\"bones\":%d,\"plane\":\"%s\",\"axes\":[[%.9f,%.9f,%.9f],[%.9f,%.9f,%.9f],"
@@ -192,20 +163,7 @@ CLI_COMMAND(import_bvh, "import-bvh", "make a character from a BVH motion-captur
             "position and heading removed), project them onto the plane, cut one motion\n"
             "cycle, resample it periodically and write a linkage-assembly character: a\n"
             "fixed body, one bone per segment with a joint motor per pin, a phase-driver\n"
-            "crank and a marker at the chain's end. Prints a JSON summary line.\n\n"
-            "  --chain J1,..,Jk  joint names; each descends from the one before\n"
-            "  --plane P         sagittal (forward, up), frontal (lateral, up), transverse\n"
-            "                    (forward, lateral), or auto: the best-fit plane of the\n"
-            "                    chain's segment directions (default)\n"
-            "  --frames A:B      the cycle is frames A..B (0-based, inclusive; frame B+1\n"
-            "                    is back at the pose of frame A)\n"
-            "  --cycle auto      find the cycle: autocorrelation period of the joint\n"
-            "                    angles, then the start and length that best close the\n"
-            "                    loop (the default when --frames is absent)\n"
-            "  --samples N       samples per cycle (default 100)\n"
-            "  --scale S         multiply every length by S (default 1: BVH units)\n"
-            "  --units U         the document's `units` (default: none)\n"
-            "  -o CHARACTER      output file (\"-\" for standard output)\n\n"
+            "crank and a marker at the chain's end. Prints a JSON summary line.\n\n",
             "Exit: 0 written, 2 bad input (malformed BVH with its line number, unknown\n"
             "joint, bad frame range).\n",
             run_import)

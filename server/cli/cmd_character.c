@@ -21,24 +21,20 @@ static int simulate(const char *file, const char *out)
     if (!doc) {
         rc = cli_fail_err("character", file, &err);
     } else {
-        char *text = json_dumps(doc, JSON_COMPACT | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(12));
         int valid = json_is_true(json_object_get(doc, "valid"));
-        rc = text ? cli_write_text("character", out, text) : cli_fail("character", "out of memory");
-        if (!rc && strcmp(out, "-") == 0)
-            putchar('\n');
+        rc = cli_write_json("character", out, doc, 12);
         if (!rc && !valid)
             rc = CLI_INVALID;
-        free(text);
-        json_decref(doc);
     }
     lk_character_release(&c);
     return rc;
 }
 
+static const char *const FORMATS[] = {"svg", "dxf", "stl", NULL};
+
 static int export_all(const char *file, const char *prefix, int fmt,
                       const struct lk_export_options *eo)
 {
-    static const char *const ext[] = {"svg", "dxf", "stl"};
     struct lk_character c;
     struct lk_error err;
     if (lk_character_read(file, &c, &err) != 0)
@@ -52,13 +48,13 @@ static int export_all(const char *file, const char *prefix, int fmt,
             rc = cli_fail("character", "%s: linkage '%s': %s", file, c.linkages[i].id, err.text);
             break;
         }
-        snprintf(path, sizeof path, "%s-%s.%s", prefix, c.linkages[i].id, ext[fmt]);
-        int w = lk_io_write_file(path, buf, len);
+        int to_stdout = cli_to_stdout(prefix);
+        snprintf(path, sizeof path, "%s-%s.%s", prefix, c.linkages[i].id, FORMATS[fmt]);
+        rc = cli_write("character", to_stdout ? prefix : path, buf, len);
         free(buf);
-        if (w)
-            rc = cli_fail("character", "cannot write %s", path);
-        else
-            printf("%s\n", path);
+        if (!rc)
+            fprintf(to_stdout ? stderr : stdout, "%s\n",
+                    to_stdout ? c.linkages[i].id : path);
     }
     lk_character_release(&c);
     return rc;
@@ -66,36 +62,26 @@ static int export_all(const char *file, const char *prefix, int fmt,
 
 static int run_character(int argc, char **argv)
 {
-    const char *cmd = "character", *verb = NULL, *file = NULL, *out = NULL, *v;
-    int fmt = -1;
+    const char *cmd = "character", *verb = NULL, *file = NULL, *out = NULL;
+    int fmt = -1, rc;
     struct lk_export_options eo = {0};
-    for (int i = 1; i < argc; i++) {
-        int missing = 0;
-        if ((v = cli_opt_value(argc, argv, &i, "--format", &missing))) {
-            fmt = strcmp(v, "svg") == 0 ? 0 : strcmp(v, "dxf") == 0 ? 1 : strcmp(v, "stl") == 0 ? 2 : -2;
-            if (fmt == -2)
-                return cli_fail(cmd, "--format takes svg, dxf or stl, got '%s'", v);
-        } else if ((v = cli_opt_value(argc, argv, &i, "--hole", &missing))) {
-            if (cli_parse_double(v, &eo.hole) || eo.hole < 0)
-                return cli_fail(cmd, "--hole takes a non-negative diameter, got '%s'", v);
-        } else if ((v = cli_opt_value(argc, argv, &i, "--thickness", &missing))) {
-            if (cli_parse_double(v, &eo.thickness) || eo.thickness < 0)
-                return cli_fail(cmd, "--thickness takes a non-negative length, got '%s'", v);
-        } else if ((v = cli_opt_value(argc, argv, &i, "-o", &missing)))
-            out = v;
-        else if (missing)
-            return cli_fail(cmd, "%s needs a value", argv[i]);
-        else if (argv[i][0] == '-' && argv[i][1])
-            return cli_fail(cmd, "unknown option '%s' (see linkage character --help)", argv[i]);
-        else if (!verb)
-            verb = argv[i];
-        else if (!file)
-            file = argv[i];
-        else
-            return cli_fail(cmd, "unexpected argument '%s'", argv[i]);
-    }
-    if (!verb || !file)
-        return cli_fail(cmd, "needs simulate|export and FILE (see linkage character --help)");
+    struct lk_opt opts[] = {
+        LK_OPT_NEEDED("simulate|export", &verb),
+        LK_OPT_NEEDED("FILE", &file),
+        {"--format", "F", LK_OPT_CHOICE, &fmt, .choices = FORMATS,
+         .help = "export: svg, dxf or stl"},
+        {"--hole", "D", LK_OPT_NONNEG, &eo.hole, .what = "a non-negative diameter",
+         .help = "export: pin hole diameter (default 0.6 R, as linkage export)"},
+        {"--thickness", "T", LK_OPT_NONNEG, &eo.thickness,
+         .what = "a non-negative length",
+         .help = "export: part thickness for STL (default 3)"},
+        {"-o", "OUT", LK_OPT_STRING, &out,
+         .help = "simulate: the motion document (default: standard output); export: the "
+                 "PREFIX of the files (\"-\": all of them on standard output, one after "
+                 "another)"},
+        LK_OPT_END};
+    if (cli_parse(cmd, opts, argc, argv, &rc))
+        return rc;
     if (strcmp(verb, "simulate") == 0)
         return simulate(file, out ? out : "-");
     if (strcmp(verb, "export") == 0) {
@@ -114,5 +100,7 @@ CLI_COMMAND(character, "character", "simulate or export a multi-plane character"
             "linkages on planes in 3D, all turned by one input through a gear ratio and a\n"
             "phase each (PAPER.md 6.1, the Dragon). `simulate` writes every linkage's\n"
             "motion and every marker and pin in 3D per input sample (exit 1 when a linkage\n"
-            "does not move validly); `export` writes PREFIX-<linkage>.<format> per linkage.\n",
+            "does not move validly); `export` writes PREFIX-<linkage>.<format> per linkage\n"
+            "and prints each file's name.\n\n",
+            "Exit: 0 done, 1 a linkage does not move validly (simulate), 2 bad input.\n",
             run_character)

@@ -7,19 +7,11 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 
 #include "cli/cli.h"
 #include "lk/candidates.h"
 #include "lk/design.h"
 #include "lk/io.h"
-
-static double now_ms(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return ts.tv_sec * 1e3 + ts.tv_nsec / 1e6;
-}
 
 /* Comma-separated ids of the joint motors, for messages. */
 static void joint_motor_list(const struct lk_assembly *a, char *buf, size_t n)
@@ -40,17 +32,6 @@ static int find_component(const char *cmd, const struct lk_assembly *a, const ch
     return c;
 }
 
-/* Write an assembly document to `out`. */
-static int write_assembly(const char *cmd, const char *out, const struct lk_assembly *a)
-{
-    char *text = lk_io_write_assembly(a);
-    if (!text)
-        return cli_fail(cmd, "out of memory");
-    int rc = cli_write_text(cmd, out, text);
-    free(text);
-    return rc;
-}
-
 /* One JSON line on stdout saying what is left to do. */
 static void print_status(const struct lk_assembly *a, const struct lk_motion *m)
 {
@@ -66,11 +47,7 @@ static void print_status(const struct lk_assembly *a, const struct lk_motion *m)
                           a->n_comps);
     if (m && isfinite(smin))
         json_object_set_new(o, "sigma_min_min", json_real(smin));
-    char *text = json_dumps(o, JSON_COMPACT | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(10));
-    if (text)
-        printf("%s\n", text);
-    free(text);
-    json_decref(o);
+    cli_print_json(stdout, o, 10);
 }
 
 /* ---------------------------------------------------------------- candidates */
@@ -78,53 +55,36 @@ static void print_status(const struct lk_assembly *a, const struct lk_motion *m)
 static int run_candidates(int argc, char **argv)
 {
     const char *cmd = "candidates", *file = NULL, *motor = NULL, *ida = NULL, *idb = NULL;
-    const char *out = "-", *v;
+    const char *out = "-";
     long count = 6, seed = 1, threads = 1, starts = 0;
     double area = -1;
-    for (int i = 1; i < argc; i++) {
-        int missing = 0;
-        if ((v = cli_opt_value(argc, argv, &i, "--area-weight", &missing))) {
-            if (cli_parse_double(v, &area) || area < 0)
-                return cli_fail(cmd, "--area-weight takes a non-negative number, got '%s'", v);
-        } else if ((v = cli_opt_value(argc, argv, &i, "--motor", &missing)))
-            motor = v;
-        else if ((v = cli_opt_value(argc, argv, &i, "--a", &missing)))
-            ida = v;
-        else if ((v = cli_opt_value(argc, argv, &i, "--b", &missing)))
-            idb = v;
-        else if ((v = cli_opt_value(argc, argv, &i, "--count", &missing))) {
-            if (cli_parse_int(v, 1, 1000, &count))
-                return cli_fail(cmd, "--count takes an integer from 1 to 1000, got '%s'", v);
-        } else if ((v = cli_opt_value(argc, argv, &i, "--seed", &missing))) {
-            if (cli_parse_int(v, 0, 0x7fffffffL, &seed))
-                return cli_fail(cmd, "--seed takes a non-negative integer, got '%s'", v);
-        } else if ((v = cli_opt_value(argc, argv, &i, "--threads", &missing))) {
-            if (cli_parse_int(v, 1, 64, &threads))
-                return cli_fail(cmd, "--threads takes an integer from 1 to 64, got '%s'", v);
-        } else if ((v = cli_opt_value(argc, argv, &i, "--starts", &missing))) {
-            if (cli_parse_int(v, 1, 10000, &starts))
-                return cli_fail(cmd, "--starts takes an integer from 1 to 10000, got '%s'", v);
-        } else if ((v = cli_opt_value(argc, argv, &i, "-o", &missing)))
-            out = v;
-        else if (missing)
-            return cli_fail(cmd, "%s needs a value", argv[i]);
-        else if (argv[i][0] == '-' && argv[i][1])
-            return cli_fail(cmd, "unknown option '%s' (see linkage candidates --help)",
-                            argv[i]);
-        else if (!file)
-            file = argv[i];
-        else
-            return cli_fail(cmd, "one FILE only, got '%s' too", argv[i]);
-    }
-    if (!file)
-        return cli_fail(cmd, "missing FILE (see linkage candidates --help)");
-    if (!motor)
-        return cli_fail(cmd, "missing --motor ID: which motor to replace");
+    struct lk_opt opts[] = {
+        LK_OPT_NEEDED("FILE", &file),
+        {"--motor", "ID", LK_OPT_STRING, &motor, .flags = LK_OPT_REQUIRED,
+         .help = "the joint motor to replace"},
+        {"--a", "ID", LK_OPT_STRING, &ida,
+         .help = "with --b: connect these two components (default: try every pair that "
+                 "can take over the motor)"},
+        {"--b", "ID", LK_OPT_STRING, &idb, .help = "the other component, with --a"},
+        {"--count", "K", LK_OPT_INT, &count, .lo = 1, .hi = 1000,
+         .help = "keep the best K candidates (default 6)"},
+        CLI_OPT_SEED(&seed, "seed of the starting points (default 1)"),
+        CLI_OPT_THREADS(&threads, "worker threads; the result does not depend on it "
+                                  "(default 1)"),
+        {"--starts", "N", LK_OPT_INT, &starts, .lo = 1, .hi = 10000,
+         .help = "Newton starts per pair (default 24)"},
+        {"--area-weight", "W", LK_OPT_NONNEG, &area, .what = "a non-negative number",
+         .help = "weight of the area term against the normalised variance (default "
+                 "0.001)"},
+        CLI_OPT_OUT(&out, "write to OUT instead of standard output"),
+        LK_OPT_END};
+    int rc;
+    if (cli_parse(cmd, opts, argc, argv, &rc))
+        return rc;
     if (!ida != !idb)
         return cli_fail(cmd, "give both --a and --b, or neither (to search every pair)");
     struct lk_assembly a;
-    int rc = cli_read_assembly(cmd, file, &a);
-    if (rc)
+    if ((rc = cli_read_assembly(cmd, file, &a)))
         return rc;
     char list[512];
     joint_motor_list(&a, list, sizeof list);
@@ -158,13 +118,13 @@ static int run_candidates(int argc, char **argv)
         opt.area_weight = area;
     struct lk_candidates cs;
     struct lk_error err;
-    double t0 = now_ms();
+    double t0 = cli_seconds();
     if (lk_candidates_search(&a, m, ca, cb, &opt, (int)threads, (int)count, &cs, &err)) {
         rc = cli_fail_err(cmd, file, &err);
         lk_assembly_release(&a);
         return rc;
     }
-    double elapsed = now_ms() - t0;
+    double elapsed = (cli_seconds() - t0) * 1e3;
     char fp[32];
     snprintf(fp, sizeof fp, "%016" PRIx64, lk_assembly_fingerprint(&a));
     json_t *doc = json_pack("{s:s,s:i,s:s,s:s,s:i,s:i,s:i,s:o,s:f}", "format",
@@ -172,22 +132,11 @@ static int run_candidates(int argc, char **argv)
                             "motor", motor, "pairs", cs.pairs, "minima", cs.minima, "valid",
                             cs.valid, "candidates", lk_candidates_to_json(&a, &cs, 1, 1),
                             "elapsed_ms", elapsed);
-    char *text = doc ? json_dumps(doc, JSON_COMPACT | JSON_PRESERVE_ORDER |
-                                           JSON_REAL_PRECISION(17))
-                     : NULL;
-    if (!text) {
-        rc = cli_fail(cmd, "out of memory");
-    } else {
-        rc = cli_write_text(cmd, out, text);
-        if (!rc && strcmp(out, "-") == 0)
-            putchar('\n');
-        fprintf(stderr, "%d pairs, %d distinct minima, %d valid; %d kept (%.1f ms)\n",
-                cs.pairs, cs.minima, cs.valid, cs.n, elapsed);
-        if (!rc && cs.valid == 0)
-            rc = CLI_INVALID;
-    }
-    free(text);
-    json_decref(doc);
+    rc = cli_write_json(cmd, out, doc, 17);
+    fprintf(stderr, "%d pairs, %d distinct minima, %d valid; %d kept (%.1f ms)\n",
+            cs.pairs, cs.minima, cs.valid, cs.n, elapsed);
+    if (!rc && cs.valid == 0)
+        rc = CLI_INVALID;
     lk_candidates_release(&cs);
     lk_assembly_release(&a);
     return rc;
@@ -202,17 +151,7 @@ CLI_COMMAND(candidates, "candidates", "propose links that can replace a motor",
             "by simulating the modified assembly through the whole cycle and ranked by the\n"
             "motion error against the target. Writes a linkage-candidates JSON document\n"
             "with, per candidate: a, b, qa, qb, length, variance, marker_rms, marker_max,\n"
-            "state_rms, sigma_min_min, its motion and the complete resulting assembly.\n\n"
-            "  --motor ID    the joint motor to replace\n"
-            "  --a ID --b ID connect these two components (default: try every pair that\n"
-            "                can take over the motor)\n"
-            "  --count K     keep the best K candidates (default 6)\n"
-            "  --seed S      seed of the starting points (default 1)\n"
-            "  --threads T   worker threads; the result does not depend on it (default 1)\n"
-            "  --starts N    Newton starts per pair (default 24)\n"
-            "  --area-weight W  weight of the area term against the normalised variance\n"
-            "                (default 0.001)\n"
-            "  -o OUT        write to OUT instead of standard output\n\n"
+            "state_rms, sigma_min_min, its motion and the complete resulting assembly.\n\n",
             "Exit: 0 with valid candidates, 1 none valid, 2 bad input (unknown motor, the\n"
             "driver, a == b, a pair that cannot replace the motor, a finished design).\n",
             run_candidates)
@@ -232,35 +171,19 @@ static int get_pair(const json_t *o, const char *key, double out[2])
 
 static int run_apply(int argc, char **argv)
 {
-    const char *cmd = "apply", *file = NULL, *cands = NULL, *out = NULL, *v;
+    const char *cmd = "apply", *file = NULL, *cands = NULL, *out = NULL;
     long pick = -1;
-    for (int i = 1; i < argc; i++) {
-        int missing = 0;
-        if ((v = cli_opt_value(argc, argv, &i, "--pick", &missing))) {
-            if (cli_parse_int(v, 0, 1000000, &pick))
-                return cli_fail(cmd, "--pick takes a candidate index (0, 1, ...), got '%s'", v);
-        } else if ((v = cli_opt_value(argc, argv, &i, "-o", &missing)))
-            out = v;
-        else if (missing)
-            return cli_fail(cmd, "%s needs a value", argv[i]);
-        else if (argv[i][0] == '-' && argv[i][1])
-            return cli_fail(cmd, "unknown option '%s' (see linkage apply --help)", argv[i]);
-        else if (!file)
-            file = argv[i];
-        else if (!cands)
-            cands = argv[i];
-        else
-            return cli_fail(cmd, "unexpected argument '%s'", argv[i]);
-    }
-    if (!file || !cands)
-        return cli_fail(cmd, "needs FILE and CANDIDATES (see linkage apply --help)");
-    if (pick < 0)
-        return cli_fail(cmd, "missing --pick I: which candidate to commit");
-    if (!out)
-        return cli_fail(cmd, "missing -o OUT");
+    struct lk_opt opts[] = {
+        LK_OPT_NEEDED("FILE", &file),
+        LK_OPT_NEEDED("CANDIDATES", &cands),
+        {"--pick", "I", LK_OPT_INT, &pick, .lo = 0, .hi = 1000000,
+         .flags = LK_OPT_REQUIRED, .what = "a candidate index (0, 1, ...)",
+         .help = "the candidate to commit"},
+        CLI_OPT_OUT_NEEDED(&out, "the new assembly (\"-\" for standard output)"),
+        LK_OPT_END};
     struct lk_assembly a;
-    int rc = cli_read_assembly(cmd, file, &a);
-    if (rc)
+    int rc;
+    if (cli_parse_read(cmd, opts, argc, argv, &a, &rc))
         return rc;
     struct lk_error err;
     size_t len;
@@ -328,7 +251,7 @@ static int run_apply(int argc, char **argv)
         rc = cli_fail(cmd, "the committed assembly does not move validly: %s",
                       err.code ? err.text : "see linkage check");
     } else {
-        rc = write_assembly(cmd, out, &b);
+        rc = cli_write_assembly(cmd, out, &b);
         if (!rc)
             print_status(&b, &mb);
     }
@@ -343,20 +266,28 @@ CLI_COMMAND(apply, "apply", "commit one candidate: remove the motor, add its lin
             "Commit candidate I (0-based) of the CANDIDATES document that\n"
             "`linkage candidates` wrote for FILE: remove its motor, add its link, carry the\n"
             "target over, check that the result moves validly, and write it to OUT. Prints\n"
-            "one JSON line: motors_remaining, done, valid, components, sigma_min_min.\n\n"
+            "one JSON line: motors_remaining, done, valid, components, sigma_min_min.\n\n",
             "Exit: 0 committed, 2 bad input (candidates for another file, I out of range,\n"
             "an invalid candidate).\n",
             run_apply)
 
 /* ---------------------------------------------------------------- auxiliary, crank */
 
-static int finish_edit(const char *cmd, const char *out, struct lk_assembly *a,
-                       const char *what)
+/*
+ * The end of `auxiliary` and `crank`: `rc` is a CLI exit code already reported (> 0),
+ * what lk_add_*() returned for `a` with `added` (< 0), or 0 when the new `what` is in.
+ * Checks that `a` moves, writes it to `out` and releases it.
+ */
+static int finish_edit(const char *cmd, const char *out, struct lk_assembly *a, int rc,
+                       const struct lk_error *added, const char *what)
 {
-    struct lk_motion m;
+    struct lk_motion m = {0};
     struct lk_error err;
-    int rc;
-    if (lk_simulate(a, NULL, &m, &err) != 0) {
+    if (rc > 0) {
+        /* reported */
+    } else if (rc < 0) {
+        rc = cli_fail(cmd, "%s", added->text);
+    } else if (lk_simulate(a, NULL, &m, &err) != 0) {
         rc = cli_fail(cmd, "the assembly with the new %s cannot be put together: %s", what,
                       err.text);
     } else if (!m.valid) {
@@ -365,58 +296,44 @@ static int finish_edit(const char *cmd, const char *out, struct lk_assembly *a,
                       e ? lk_event_name(e->kind) : "invalid", e ? e->sample : 0,
                       e ? e->detail : "");
     } else {
-        rc = write_assembly(cmd, out, a);
+        rc = cli_write_assembly(cmd, out, a);
         if (!rc)
             print_status(a, &m);
     }
     lk_motion_release(&m);
+    lk_assembly_release(a);
     return rc;
 }
 
 static int run_auxiliary(int argc, char **argv)
 {
-    const char *cmd = "auxiliary", *file = NULL, *ida = NULL, *idb = NULL, *out = NULL, *v;
+    const char *cmd = "auxiliary", *file = NULL, *ida = NULL, *idb = NULL, *out = NULL;
     double qa[2], qb[2], joint[2];
-    int have_qa = 0, have_qb = 0, have_joint = 0, optimize = 1;
-    for (int i = 1; i < argc; i++) {
-        int missing = 0;
-        if ((v = cli_opt_value(argc, argv, &i, "--a", &missing)))
-            ida = v;
-        else if ((v = cli_opt_value(argc, argv, &i, "--b", &missing)))
-            idb = v;
-        else if ((v = cli_opt_value(argc, argv, &i, "--qa", &missing))) {
-            if (cli_parse_pair(v, qa))
-                return cli_fail(cmd, "--qa takes U,V (two numbers), got '%s'", v);
-            have_qa = 1;
-        } else if ((v = cli_opt_value(argc, argv, &i, "--qb", &missing))) {
-            if (cli_parse_pair(v, qb))
-                return cli_fail(cmd, "--qb takes U,V (two numbers), got '%s'", v);
-            have_qb = 1;
-        } else if ((v = cli_opt_value(argc, argv, &i, "--joint", &missing))) {
-            if (cli_parse_pair(v, joint))
-                return cli_fail(cmd, "--joint takes X,Y (two numbers), got '%s'", v);
-            have_joint = 1;
-        } else if (strcmp(argv[i], "--no-optimize") == 0)
-            optimize = 0;
-        else if ((v = cli_opt_value(argc, argv, &i, "-o", &missing)))
-            out = v;
-        else if (missing)
-            return cli_fail(cmd, "%s needs a value", argv[i]);
-        else if (argv[i][0] == '-' && argv[i][1])
-            return cli_fail(cmd, "unknown option '%s' (see linkage auxiliary --help)", argv[i]);
-        else if (!file)
-            file = argv[i];
-        else
-            return cli_fail(cmd, "one FILE only, got '%s' too", argv[i]);
-    }
-    if (!file || !ida || !idb || !have_qa || !have_qb || !out)
-        return cli_fail(cmd, "needs FILE, --a, --qa, --b, --qb and -o (see linkage auxiliary "
-                        "--help)");
+    int no_optimize = 0;
+    struct lk_opt opts[] = {
+        LK_OPT_NEEDED("FILE", &file),
+        {"--a", "ID", LK_OPT_STRING, &ida, .flags = LK_OPT_REQUIRED,
+         .help = "the component the first link is pinned to"},
+        {"--qa", "U,V", LK_OPT_PAIR, qa, .flags = LK_OPT_REQUIRED,
+         .help = "the pin's local point on --a"},
+        {"--b", "ID", LK_OPT_STRING, &idb, .flags = LK_OPT_REQUIRED,
+         .help = "the component the second link is pinned to"},
+        {"--qb", "U,V", LK_OPT_PAIR, qb, .flags = LK_OPT_REQUIRED,
+         .help = "the pin's local point on --b"},
+        {"--joint", "X,Y", LK_OPT_PAIR, joint,
+         .help = "the world point joining the two links at t = 0 (default: the apex of a "
+                 "right isosceles triangle over the two points, away from the assembly)"},
+        {"--no-optimize", NULL, LK_OPT_FLAG, &no_optimize,
+         .help = "keep global optimization from moving their pins"},
+        CLI_OPT_OUT_NEEDED(&out, "the new assembly (\"-\" for standard output)"),
+        LK_OPT_END};
     struct lk_assembly a;
-    int rc = cli_read_assembly(cmd, file, &a);
-    if (rc)
+    int rc;
+    if (cli_parse_read(cmd, opts, argc, argv, &a, &rc))
         return rc;
-    int ca = find_component(cmd, &a, ida, "--a"), cb = ca < 0 ? -1 : find_component(cmd, &a, idb, "--b");
+    int have_joint = lk_opts_given(opts, "--joint"), optimize = !no_optimize;
+    int ca = find_component(cmd, &a, ida, "--a");
+    int cb = ca < 0 ? -1 : find_component(cmd, &a, idb, "--b");
     struct lk_error err;
     if (ca < 0 || cb < 0) {
         rc = CLI_BADINPUT;
@@ -425,13 +342,9 @@ static int run_auxiliary(int argc, char **argv)
     } else {
         if (!have_joint)
             lk_auxiliary_default_joint(&a, ca, qa, cb, qb, joint);
-        if (lk_add_auxiliary(&a, ca, qa, cb, qb, joint, optimize, &err) != 0)
-            rc = cli_fail(cmd, "%s", err.text);
-        else
-            rc = finish_edit(cmd, out, &a, "auxiliary dyad");
+        rc = lk_add_auxiliary(&a, ca, qa, cb, qb, joint, optimize, &err);
     }
-    lk_assembly_release(&a);
-    return rc;
+    return finish_edit(cmd, out, &a, rc, &err, "auxiliary dyad");
 }
 
 CLI_COMMAND(auxiliary, "auxiliary", "add an auxiliary dyad (two links) for looks",
@@ -442,64 +355,39 @@ CLI_COMMAND(auxiliary, "auxiliary", "add an auxiliary dyad (two links) for looks
             "world point --joint at t = 0 (default: the apex of a right isosceles triangle\n"
             "over the two points, away from the assembly). Their motion is fully\n"
             "determined; later steps may connect to them. --no-optimize keeps global\n"
-            "optimization from moving their pins.\n\n"
+            "optimization from moving their pins.\n\n",
             "Exit: 0 added, 2 bad input or a dyad that cannot follow the motion.\n",
             run_auxiliary)
 
 static int run_crank(int argc, char **argv)
 {
-    const char *cmd = "crank", *file = NULL, *on = NULL, *out = NULL, *v;
+    const char *cmd = "crank", *file = NULL, *on = NULL, *out = NULL;
     double at[2] = {0, 0}, speed = 1, offset = 0, length = 0;
-    int have_at = 0;
-    for (int i = 1; i < argc; i++) {
-        int missing = 0;
-        if ((v = cli_opt_value(argc, argv, &i, "--on", &missing)))
-            on = v;
-        else if ((v = cli_opt_value(argc, argv, &i, "--at", &missing))) {
-            if (cli_parse_pair(v, at))
-                return cli_fail(cmd, "--at takes U,V (two numbers), got '%s'", v);
-            have_at = 1;
-        } else if ((v = cli_opt_value(argc, argv, &i, "--speed", &missing))) {
-            if (cli_parse_double(v, &speed) || speed == 0)
-                return cli_fail(cmd, "--speed takes a non-zero ratio such as 1, -1 or 2, got "
-                                "'%s'", v);
-        } else if ((v = cli_opt_value(argc, argv, &i, "--offset", &missing))) {
-            if (cli_parse_double(v, &offset))
-                return cli_fail(cmd, "--offset takes a phase in radians, got '%s'", v);
-        } else if ((v = cli_opt_value(argc, argv, &i, "--length", &missing))) {
-            if (cli_parse_double(v, &length) || !(length > 0))
-                return cli_fail(cmd, "--length takes a positive length, got '%s'", v);
-        } else if ((v = cli_opt_value(argc, argv, &i, "-o", &missing)))
-            out = v;
-        else if (missing)
-            return cli_fail(cmd, "%s needs a value", argv[i]);
-        else if (argv[i][0] == '-' && argv[i][1])
-            return cli_fail(cmd, "unknown option '%s' (see linkage crank --help)", argv[i]);
-        else if (!file)
-            file = argv[i];
-        else
-            return cli_fail(cmd, "one FILE only, got '%s' too", argv[i]);
-    }
-    if (!file || !on || !have_at || !out)
-        return cli_fail(cmd, "needs FILE, --on, --at and -o (see linkage crank --help)");
+    struct lk_opt opts[] = {
+        LK_OPT_NEEDED("FILE", &file),
+        {"--on", "ID", LK_OPT_STRING, &on, .flags = LK_OPT_REQUIRED,
+         .help = "the component the crank's axle is pinned to (usually the body)"},
+        {"--at", "U,V", LK_OPT_PAIR, at, .flags = LK_OPT_REQUIRED,
+         .help = "the axle's local point on --on"},
+        {"--speed", "R", LK_OPT_NONZERO, &speed,
+         .what = "a non-zero ratio such as 1, -1 or 2",
+         .help = "turns per turn of the input crank (default 1)"},
+        {"--offset", "P", LK_OPT_DOUBLE, &offset, .what = "a phase in radians",
+         .help = "phase at t = 0, radians (default 0)"},
+        {"--length", "L", LK_OPT_POSITIVE, &length, .what = "a positive length",
+         .help = "the drawn length (default 0.2 L)"},
+        CLI_OPT_OUT_NEEDED(&out, "the new assembly (\"-\" for standard output)"),
+        LK_OPT_END};
     struct lk_assembly a;
-    int rc = cli_read_assembly(cmd, file, &a);
-    if (rc)
+    int rc;
+    if (cli_parse_read(cmd, opts, argc, argv, &a, &rc))
         return rc;
     int c = find_component(cmd, &a, on, "--on");
     struct lk_error err;
-    if (c < 0) {
-        rc = CLI_BADINPUT;
-    } else {
-        if (length == 0)
-            length = 0.2 * lk_assembly_length(&a);
-        if (lk_add_crank(&a, c, at, speed, offset, length, &err) != 0)
-            rc = cli_fail(cmd, "%s", err.text);
-        else
-            rc = finish_edit(cmd, out, &a, "crank");
-    }
-    lk_assembly_release(&a);
-    return rc;
+    if (length == 0)
+        length = 0.2 * lk_assembly_length(&a);
+    rc = c < 0 ? CLI_BADINPUT : lk_add_crank(&a, c, at, speed, offset, length, &err);
+    return finish_edit(cmd, out, &a, rc, &err, "crank");
 }
 
 CLI_COMMAND(crank, "crank", "add a crank geared to the phase driver",
@@ -509,7 +397,8 @@ CLI_COMMAND(crank, "crank", "add a crank geared to the phase driver",
             "local point --at, turned at R times the input crank (1, -1, 2, ...; default 1)\n"
             "from phase P radians (default 0). Later links can take their motion from it;\n"
             "the finished mechanism still has one input (PAPER.md 6.1, Lanternino).\n"
-            "--length only sets the drawn length (default 0.2 L).\n",
+            "--length only sets the drawn length (default 0.2 L).\n\n",
+            "Exit: 0 added, 2 bad input or a crank that cannot follow the motion.\n",
             run_crank)
 
 /* ---------------------------------------------------------------- design --auto */
@@ -526,44 +415,31 @@ static void progress(void *ctx, int step, double rms, const char *log)
 
 static int run_design(int argc, char **argv)
 {
-    const char *cmd = "design", *file = NULL, *out = NULL, *v;
+    const char *cmd = "design", *file = NULL, *out = NULL;
     long beam = 3, seed = 1, threads = 1, per_motor = 3;
     int autom = 0;
-    for (int i = 1; i < argc; i++) {
-        int missing = 0;
-        if (strcmp(argv[i], "--auto") == 0)
-            autom = 1;
-        else if ((v = cli_opt_value(argc, argv, &i, "--beam", &missing))) {
-            if (cli_parse_int(v, 1, 64, &beam))
-                return cli_fail(cmd, "--beam takes an integer from 1 to 64, got '%s'", v);
-        } else if ((v = cli_opt_value(argc, argv, &i, "--per-motor", &missing))) {
-            if (cli_parse_int(v, 1, 64, &per_motor))
-                return cli_fail(cmd, "--per-motor takes an integer from 1 to 64, got '%s'", v);
-        } else if ((v = cli_opt_value(argc, argv, &i, "--seed", &missing))) {
-            if (cli_parse_int(v, 0, 0x7fffffffL, &seed))
-                return cli_fail(cmd, "--seed takes a non-negative integer, got '%s'", v);
-        } else if ((v = cli_opt_value(argc, argv, &i, "--threads", &missing))) {
-            if (cli_parse_int(v, 1, 64, &threads))
-                return cli_fail(cmd, "--threads takes an integer from 1 to 64, got '%s'", v);
-        } else if ((v = cli_opt_value(argc, argv, &i, "-o", &missing)))
-            out = v;
-        else if (missing)
-            return cli_fail(cmd, "%s needs a value", argv[i]);
-        else if (argv[i][0] == '-' && argv[i][1])
-            return cli_fail(cmd, "unknown option '%s' (see linkage design --help)", argv[i]);
-        else if (!file)
-            file = argv[i];
-        else
-            return cli_fail(cmd, "one INPUT only, got '%s' too", argv[i]);
-    }
+    struct lk_opt opts[] = {
+        LK_OPT_NEEDED("INPUT", &file),
+        {"--auto", NULL, LK_OPT_FLAG, &autom,
+         .help = "design without a designer (the only way on the command line)"},
+        {"--beam", "W", LK_OPT_INT, &beam, .lo = 1, .hi = 64,
+         .help = "designs kept after each step (default 3)"},
+        {"--per-motor", "K", LK_OPT_INT, &per_motor, .lo = 1, .hi = 64,
+         .help = "candidates tried per motor (default 3)"},
+        CLI_OPT_SEED(&seed, "seed of the candidate searches (default 1)"),
+        CLI_OPT_THREADS(&threads, "worker threads; the result does not depend on it "
+                                  "(default 1)"),
+        {"-o", "MECH", LK_OPT_STRING, &out, .flags = LK_OPT_REQUIRED,
+         .help = "the mechanism (\"-\" for standard output)"},
+        LK_OPT_END};
+    int rc;
+    if (cli_parse(cmd, opts, argc, argv, &rc))
+        return rc;
     if (!autom)
         return cli_fail(cmd, "only --auto is available on the command line; design "
                         "interactively with candidates/apply or in the browser");
-    if (!file || !out)
-        return cli_fail(cmd, "needs INPUT and -o MECH (see linkage design --help)");
     struct lk_assembly a;
-    int rc = cli_read_assembly(cmd, file, &a);
-    if (rc)
+    if ((rc = cli_read_assembly(cmd, file, &a)))
         return rc;
     if (lk_assembly_joint_motors(&a) == 0) {
         lk_assembly_release(&a);
@@ -578,24 +454,20 @@ static int run_design(int argc, char **argv)
     opt.progress = progress;
     struct lk_design_result res;
     struct lk_error err;
-    double t0 = now_ms();
+    double t0 = cli_seconds();
     if (lk_design_auto(&a, &opt, &res, &err) != 0) {
         rc = cli_fail_err(cmd, file, &err);
         lk_assembly_release(&a);
         return rc;
     }
     fprintf(stderr, "%s", res.log ? res.log : "");
-    rc = write_assembly(cmd, out, &res.assembly);
+    rc = cli_write_assembly(cmd, out, &res.assembly);
     if (!rc) {
-        json_t *o = json_pack("{s:i,s:i,s:f,s:f,s:f}", "steps", res.steps, "components",
-                              res.assembly.n_comps, "marker_rms", res.marker_rms,
-                              "sigma_min_min", res.sigma_min_min, "seconds",
-                              (now_ms() - t0) / 1e3);
-        char *text = json_dumps(o, JSON_COMPACT | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(8));
-        if (text)
-            printf("%s\n", text);
-        free(text);
-        json_decref(o);
+        json_t *o =
+            json_pack("{s:i,s:i,s:f,s:f,s:f}", "steps", res.steps, "components",
+                      res.assembly.n_comps, "marker_rms", res.marker_rms, "sigma_min_min",
+                      res.sigma_min_min, "seconds", cli_seconds() - t0);
+        cli_print_json(stdout, o, 8);
     }
     lk_design_result_release(&res);
     lk_assembly_release(&a);
@@ -610,5 +482,7 @@ CLI_COMMAND(design, "design", "design a single-driver mechanism automatically",
             "keeping the W best designs (default 3) by motion error after each step and\n"
             "trying the K best candidates per motor (default 3). Prints each step's choice\n"
             "and error on stderr, writes the best valid mechanism to MECH and a summary\n"
-            "JSON line (steps, components, marker_rms, sigma_min_min, seconds) on stdout.\n",
+            "JSON line (steps, components, marker_rms, sigma_min_min, seconds) on stdout.\n\n",
+            "Exit: 0 designed, 2 bad input (nothing to design, no step that leaves a valid\n"
+            "mechanism).\n",
             run_design)

@@ -7,56 +7,30 @@
 #include <jansson.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 
 #include "cli/cli.h"
 #include "lk/fab.h"
 #include "lk/io.h"
 #include "lk/solve.h"
 
-static double now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return ts.tv_sec + 1e-9 * ts.tv_nsec;
-}
-
-/* Options both commands share. Returns 1 when argv[*i] was one of them, 0 if not, or a
- * CLI exit code (negated) on a bad value. */
+/* Options both commands share: the parts' shape and the cycle checked. */
 struct geo_opts {
     struct lk_fab_options fab;
     long samples, node_limit;
 };
 
-static int geo_option(const char *cmd, int argc, char **argv, int *i, struct geo_opts *g,
-                      int *missing)
-{
-    const char *v;
-    double x;
-    if ((v = cli_opt_value(argc, argv, i, "--bar-width", missing))) {
-        if (cli_parse_double(v, &x) || !(x > 0))
-            return -cli_fail(cmd, "--bar-width takes a positive number, got '%s'", v);
-        g->fab.bar_width = x;
-    } else if ((v = cli_opt_value(argc, argv, i, "--boss", missing))) {
-        if (cli_parse_double(v, &x) || !(x > 0))
-            return -cli_fail(cmd, "--boss takes a positive number, got '%s'", v);
-        g->fab.boss_radius = x;
-    } else if ((v = cli_opt_value(argc, argv, i, "--pin-radius", missing))) {
-        if (cli_parse_double(v, &x) || !(x > 0))
-            return -cli_fail(cmd, "--pin-radius takes a positive number, got '%s'", v);
-        g->fab.pin_radius = x;
-    } else if ((v = cli_opt_value(argc, argv, i, "--samples", missing))) {
-        if (cli_parse_int(v, 8, LK_MAX_SAMPLES, &g->samples))
-            return -cli_fail(cmd, "--samples takes an integer from 8 to %d, got '%s'",
-                             LK_MAX_SAMPLES, v);
-    } else if ((v = cli_opt_value(argc, argv, i, "--node-limit", missing))) {
-        if (cli_parse_int(v, 1, 1000000000L, &g->node_limit))
-            return -cli_fail(cmd, "--node-limit takes a positive integer, got '%s'", v);
-    } else {
-        return 0;
-    }
-    return 1;
-}
+#define GEO_OPTS(g)                                                                     \
+    {"--bar-width", "W", LK_OPT_POSITIVE, &(g)->fab.bar_width,                          \
+     .help = "bar width (default 0.08 L, L the characteristic length)"},                \
+    {"--boss", "R", LK_OPT_POSITIVE, &(g)->fab.boss_radius,                             \
+     .help = "pin boss radius (default 0.07 L; at least W/2)"},                         \
+    {"--pin-radius", "P", LK_OPT_POSITIVE, &(g)->fab.pin_radius,                        \
+     .help = "pin and spacer footprint (default R)"},                                   \
+    CLI_OPT_SAMPLES(&(g)->samples,                                                      \
+                    "samples of the cycle checked (default: the file's)"),              \
+    {"--node-limit", "N", LK_OPT_INT, &(g)->node_limit, .lo = 1, .hi = 1000000000L,     \
+     .what = "a positive integer",                                                      \
+     .help = "search nodes per layer count (default 2000000)"}
 
 /*
  * Simulate `a`, find its conflicts and assign layers. Fills *f, *col, *lay (caller
@@ -115,39 +89,21 @@ static json_t *conflict_json(const struct lk_assembly *a, const struct lk_fab_co
 
 static int run_layers(int argc, char **argv)
 {
-    const char *file = NULL, *out = NULL, *v;
+    const char *file = NULL, *out = NULL;
     struct geo_opts g = {{0}, 0, 0};
     int list = 0;
-    for (int i = 1; i < argc; i++) {
-        int missing = 0, r = geo_option("layers", argc, argv, &i, &g, &missing);
-        if (r < 0)
-            return -r;
-        if (r > 0)
-            continue;
-        if (strcmp(argv[i], "--list") == 0) {
-            list = 1;
-        } else if ((v = cli_opt_value(argc, argv, &i, "-o", &missing))) {
-            out = v;
-        } else if (missing) {
-            return cli_fail("layers", "%s needs a value", argv[i]);
-        } else if (argv[i][0] == '-' && argv[i][1]) {
-            return cli_fail("layers", "unknown option '%s' (see linkage layers --help)",
-                            argv[i]);
-        } else if (!file) {
-            file = argv[i];
-        } else {
-            return cli_fail("layers", "one MECH only, got '%s' too", argv[i]);
-        }
-    }
-    if (!file)
-        return cli_fail("layers", "missing MECH (see linkage layers --help)");
-    if (!out)
-        return cli_fail("layers", "missing -o OUT");
+    struct lk_opt opts[] = {
+        LK_OPT_NEEDED("MECH", &file),
+        GEO_OPTS(&g),
+        {"--list", NULL, LK_OPT_FLAG, &list,
+         .help = "add every conflict found to the summary (\"conflicts\")"},
+        CLI_OPT_OUT_NEEDED(&out, "the layered mechanism (\"-\" for standard output)"),
+        LK_OPT_END};
     struct lk_assembly a;
-    int rc = cli_read_assembly("layers", file, &a);
-    if (rc)
+    int rc;
+    if (cli_parse_read("layers", opts, argc, argv, &a, &rc))
         return rc;
-    double t0 = now();
+    double t0 = cli_seconds();
     struct lk_fab f;
     struct lk_fab_collisions col;
     struct lk_fab_layers lay;
@@ -156,7 +112,7 @@ static int run_layers(int argc, char **argv)
         lk_assembly_release(&a);
         return rc;
     }
-    double secs = now() - t0;
+    double secs = cli_seconds() - t0;
     for (int i = 0; i < a.n_comps && !rc; i++)
         rc = lk_export_set_extra_int(&a.comps[i].extra, "layer", lay.layer[i]);
     int overlaps = 0, pins = 0;
@@ -207,24 +163,19 @@ static int run_layers(int argc, char **argv)
     if (!rc)
         rc = dtext ? lk_export_set_extra_json(&a.extra, "layering", dtext) : LK_ENOMEM;
     free(dtext);
-    char *text = rc ? NULL : lk_io_write_assembly(&a);
-    if (!text) {
+    if (rc) {
         fprintf(stderr, "linkage layers: out of memory\n");
         rc = CLI_INTERNAL;
     } else {
-        rc = cli_write_text("layers", out, text);
+        rc = cli_write_assembly("layers", out, &a);
     }
-    free(text);
     if (!rc) {
-        char *s = json_dumps(sum, JSON_COMPACT | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(8));
-        FILE *to = strcmp(out, "-") == 0 ? stderr : stdout;
-        if (s)
-            fprintf(to, "%s\n", s);
-        free(s);
+        cli_print_json(cli_to_stdout(out) ? stderr : stdout, sum, 8);
         if (lay.n_unresolved > 0)
             rc = CLI_INVALID;
+    } else {
+        json_decref(sum);
     }
-    json_decref(sum);
     lk_fab_layers_release(&lay);
     lk_fab_collisions_release(&col);
     lk_fab_release(&f);
@@ -243,93 +194,51 @@ CLI_COMMAND(layers, "layers", "assign depth layers so that no two parts collide"
             "part that crosses a pin on a layer strictly between the two parts it joins,\n"
             "with as few layers as the search finds (exact branch and bound for small\n"
             "counts). Writes MECH with a \"layer\" on every component and a \"layering\"\n"
-            "summary (docs/FABRICATION.md) to OUT and prints a JSON summary line.\n\n"
-            "  --bar-width W  bar width (default 0.08 L, L the characteristic length)\n"
-            "  --boss R       pin boss radius (default 0.07 L; at least W/2)\n"
-            "  --pin-radius P pin and spacer footprint (default R)\n"
-            "  --samples N    samples of the cycle checked (default: the file's)\n"
-            "  --node-limit N search nodes per layer count (default 2000000)\n"
-            "  --list         add every conflict found to the summary (\"conflicts\")\n\n"
+            "summary (docs/FABRICATION.md) to OUT and prints a JSON summary line.\n\n",
             "Exit: 0 no conflict left, 1 written but some conflicts no assignment removed\n"
             "(listed as \"unresolved\"), 2 bad input.\n",
             run_layers)
 
-static int parse_sheet(const char *s, double *w, double *h)
+/* "WxH" with W, H > 0 into double[2]. 0 or -1. */
+static int parse_sheet(const char *s, void *dest)
 {
-    char buf[64];
-    const char *x = strchr(s, 'x');
-    if (!x)
-        x = strchr(s, 'X');
-    if (!x || (size_t)(x - s) >= sizeof buf)
-        return -1;
-    memcpy(buf, s, (size_t)(x - s));
-    buf[x - s] = '\0';
-    return cli_parse_double(buf, w) || cli_parse_double(x + 1, h) || !(*w > 0) || !(*h > 0) ? -1
-                                                                                            : 0;
+    double *wh = dest;
+    return lk_opts_pair(s, "xX", wh) || !(wh[0] > 0) || !(wh[1] > 0) ? -1 : 0;
 }
+
+static const char *const FORMATS[] = {"svg", "dxf", "stl", "json", NULL};
 
 static int run_export(int argc, char **argv)
 {
-    const char *file = NULL, *out = NULL, *v;
+    const char *file = NULL, *out = NULL;
     struct geo_opts g = {{0}, 0, 0};
     struct lk_export_options eo = {0};
+    double sheet[2] = {0, 0};
     int fmt = -1;
-    static const char *const FORMATS[] = {"svg", "dxf", "stl", "json"};
-    for (int i = 1; i < argc; i++) {
-        int missing = 0, r = geo_option("export", argc, argv, &i, &g, &missing);
-        double x;
-        if (r < 0)
-            return -r;
-        if (r > 0)
-            continue;
-        if ((v = cli_opt_value(argc, argv, &i, "--format", &missing))) {
-            for (int k = 0; k < 4; k++)
-                if (strcmp(v, FORMATS[k]) == 0)
-                    fmt = k;
-            if (fmt < 0)
-                return cli_fail("export", "--format takes svg, dxf, stl or json, got '%s'", v);
-        } else if ((v = cli_opt_value(argc, argv, &i, "--hole", &missing))) {
-            if (cli_parse_double(v, &x) || !(x > 0))
-                return cli_fail("export", "--hole takes a positive diameter, got '%s'", v);
-            eo.hole = x;
-        } else if ((v = cli_opt_value(argc, argv, &i, "--clearance", &missing))) {
-            if (cli_parse_double(v, &x) || x < 0)
-                return cli_fail("export", "--clearance takes a number >= 0, got '%s'", v);
-            eo.clearance = x;
-        } else if ((v = cli_opt_value(argc, argv, &i, "--thickness", &missing))) {
-            if (cli_parse_double(v, &x) || !(x > 0))
-                return cli_fail("export", "--thickness takes a positive number, got '%s'", v);
-            eo.thickness = x;
-        } else if ((v = cli_opt_value(argc, argv, &i, "--gap", &missing))) {
-            if (cli_parse_double(v, &x) || !(x > 0))
-                return cli_fail("export", "--gap takes a positive number, got '%s'", v);
-            eo.gap = x;
-        } else if ((v = cli_opt_value(argc, argv, &i, "--sheet", &missing))) {
-            if (parse_sheet(v, &eo.sheet_w, &eo.sheet_h))
-                return cli_fail("export", "--sheet takes WxH (e.g. 600x400), got '%s'", v);
-        } else if ((v = cli_opt_value(argc, argv, &i, "-o", &missing))) {
-            out = v;
-        } else if (missing) {
-            return cli_fail("export", "%s needs a value", argv[i]);
-        } else if (argv[i][0] == '-' && argv[i][1]) {
-            return cli_fail("export", "unknown option '%s' (see linkage export --help)",
-                            argv[i]);
-        } else if (!file) {
-            file = argv[i];
-        } else {
-            return cli_fail("export", "one MECH only, got '%s' too", argv[i]);
-        }
-    }
-    if (!file)
-        return cli_fail("export", "missing MECH (see linkage export --help)");
-    if (fmt < 0)
-        return cli_fail("export", "missing --format svg|dxf|stl|json");
-    if (!out)
-        return cli_fail("export", "missing -o OUT");
+    struct lk_opt opts[] = {
+        LK_OPT_NEEDED("MECH", &file),
+        {"--format", "F", LK_OPT_CHOICE, &fmt, .choices = FORMATS,
+         .flags = LK_OPT_REQUIRED, .help = "svg, dxf, stl or json"},
+        {"--hole", "D", LK_OPT_POSITIVE, &eo.hole, .what = "a positive diameter",
+         .help = "pin hole diameter (default 0.6 R)"},
+        {"--clearance", "C", LK_OPT_NONNEG, &eo.clearance,
+         .help = "added to the hole diameter (default 0)"},
+        {"--thickness", "T", LK_OPT_POSITIVE, &eo.thickness,
+         .help = "part thickness for STL (default 3)"},
+        {"--sheet", "WxH", LK_OPT_CUSTOM, sheet, .parse = parse_sheet,
+         .what = "WxH (e.g. 600x400)",
+         .help = "sheet size (default 600x400), in the file's units"},
+        {"--gap", "G", LK_OPT_POSITIVE, &eo.gap,
+         .help = "space between parts (default R/2)"},
+        GEO_OPTS(&g),
+        CLI_OPT_OUT_NEEDED(&out, "the file (\"-\" for standard output)"),
+        LK_OPT_END};
     struct lk_assembly a;
-    int rc = cli_read_assembly("export", file, &a);
-    if (rc)
+    int rc;
+    if (cli_parse_read("export", opts, argc, argv, &a, &rc))
         return rc;
+    eo.sheet_w = sheet[0];
+    eo.sheet_h = sheet[1];
     /* Layers from the file when every component has one, else computed here. */
     int have = 1;
     for (int i = 0; i < a.n_comps; i++)
@@ -357,27 +266,17 @@ static int run_export(int argc, char **argv)
     char *buf = NULL;
     size_t len = 0;
     rc = lk_export(&a, &f, layers, (enum lk_export_format)fmt, &eo, &buf, &len, &err);
-    if (rc) {
+    if (rc)
         rc = cli_fail_err("export", file, &err);
-    } else if (strcmp(out, "-") == 0) {
-        if (fwrite(buf, 1, len, stdout) != len || fflush(stdout)) {
-            fprintf(stderr, "linkage export: cannot write to standard output\n");
-            rc = CLI_INTERNAL;
-        }
-    } else {
-        int w = lk_io_write_file(out, buf, len);
-        if (w) {
-            fprintf(stderr, "linkage export: cannot write %s: %s\n", out, strerror(-w));
-            rc = CLI_INTERNAL;
-        }
-    }
+    else
+        rc = cli_write("export", out, buf, len);
     if (!rc) {
         int nl = 0;
         for (int i = 0; i < a.n_comps; i++) {
             int L = layers ? layers[i] : lk_export_component_layer(&a.comps[i]);
             nl = L + 1 > nl ? L + 1 : nl;
         }
-        FILE *to = strcmp(out, "-") == 0 ? stderr : stdout;
+        FILE *to = cli_to_stdout(out) ? stderr : stdout;
         fprintf(to,
                 "{\"format\":\"%s\",\"parts\":%d,\"layers\":%d,\"layers_from\":\"%s\","
                 "\"unresolved\":%d,\"bytes\":%zu}\n",
@@ -401,13 +300,7 @@ CLI_COMMAND(export, "export", "write the parts for laser cutting (SVG, DXF) or p
             "with a label each and a layer/part list; stl (binary): one plate with every\n"
             "part extruded to thickness T, watertight; json: each part's local outline\n"
             "loops, holes, area, layer and placement. Layers come from the components'\n"
-            "\"layer\" fields (linkage layers), or are computed when any is missing.\n\n"
-            "  --hole D        pin hole diameter (default 0.6 R)\n"
-            "  --clearance C   added to the hole diameter (default 0)\n"
-            "  --thickness T   part thickness for STL (default 3)\n"
-            "  --sheet WxH     sheet size (default 600x400), in the file's units\n"
-            "  --gap G         space between parts (default R/2)\n"
-            "  --bar-width W, --boss R   part shape, as for linkage layers\n\n"
+            "\"layer\" fields (linkage layers), or are computed when any is missing.\n\n",
             "Exit: 0 written, 2 bad input (a hole that does not fit its boss, a part larger\n"
             "than the sheet).\n",
             run_export)

@@ -468,34 +468,27 @@ static int post_result(struct run *r, json_t *assembly, json_t *summary,
 
 static int run_job(int argc, char **argv)
 {
-    const char *api = NULL, *token = getenv("LINKAGE_JOB_TOKEN"), *v;
+    const char *api = NULL, *token = NULL;
     long job = 0, threads = 0, retry = 600;
-    for (int i = 1; i < argc; i++) {
-        int missing = 0;
-        if ((v = cli_opt_value(argc, argv, &i, "--api", &missing)))
-            api = v;
-        else if ((v = cli_opt_value(argc, argv, &i, "--token", &missing)))
-            token = v;
-        else if ((v = cli_opt_value(argc, argv, &i, "--job", &missing))) {
-            if (cli_parse_int(v, 1, 0x7fffffffffffffffL, &job))
-                return cli_fail(cmd, "--job takes a job id, got '%s'", v);
-        } else if ((v = cli_opt_value(argc, argv, &i, "--threads", &missing))) {
-            if (cli_parse_int(v, 1, 64, &threads))
-                return cli_fail(cmd, "--threads takes an integer from 1 to 64, got '%s'",
-                                v);
-        } else if ((v = cli_opt_value(argc, argv, &i, "--retry-for", &missing))) {
-            if (cli_parse_int(v, 0, 86400, &retry))
-                return cli_fail(cmd, "--retry-for takes seconds (0 to 86400), got '%s'",
-                                v);
-        } else if (missing)
-            return cli_fail(cmd, "%s needs a value", argv[i]);
-        else
-            return cli_fail(cmd, "unknown argument '%s' (see linkage job-run --help)",
-                            argv[i]);
-    }
-    if (!api || !job || !token || !*token)
-        return cli_fail(cmd, "needs --api URL, --job ID and --token T (or "
-                             "LINKAGE_JOB_TOKEN); see linkage job-run --help");
+    struct lk_opt opts[] = {
+        {"--api", "URL", LK_OPT_STRING, &api, .flags = LK_OPT_REQUIRED,
+         .help = "the daemon's API as the compute nodes reach it"},
+        {"--job", "ID", LK_OPT_INT, &job, .lo = 1, .hi = 0x7fffffffffffffffL,
+         .flags = LK_OPT_REQUIRED, .what = "a job id", .help = "the job"},
+        {"--token", "T", LK_OPT_STRING, &token,
+         .flags = LK_OPT_REQUIRED | LK_OPT_NONEMPTY, .env = "LINKAGE_JOB_TOKEN",
+         .help = "its job-run token"},
+        {"--threads", "N", LK_OPT_INT, &threads, .lo = 1, .hi = 64,
+         .help = "evaluation threads (default SLURM_CPUS_PER_TASK, else 1); the result "
+                 "does not depend on it"},
+        {"--retry-for", "S", LK_OPT_INT, &retry, .lo = 0, .hi = 86400,
+         .what = "seconds (0 to 86400)",
+         .help = "keep retrying an unreachable API (or a 5xx) for S seconds "
+                 "(default 600)"},
+        LK_OPT_END};
+    int rc;
+    if (cli_parse(cmd, opts, argc, argv, &rc))
+        return rc;
     if (strlen(token) > 128 ||
         strspn(token, "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz"
                       "0123456789-_") != strlen(token))
@@ -506,7 +499,7 @@ static int run_job(int argc, char **argv)
                         api);
     if (!threads) {
         const char *c = getenv("SLURM_CPUS_PER_TASK");
-        if (!c || cli_parse_int(c, 1, 1L << 20, &threads))
+        if (!c || lk_opts_long(c, 1, 1L << 20, &threads))
             threads = 1;
         if (threads > 64)
             threads = 64; /* lk_optrun's limit */
@@ -549,7 +542,7 @@ static int run_job(int argc, char **argv)
     long long from = (long long)json_integer_value(json_object_get(prog, "generation"));
     struct lk_assembly a;
     struct lk_error err;
-    int rc = lk_io_assembly_from_json(doc, &a, &err);
+    rc = lk_io_assembly_from_json(doc, &a, &err);
     json_decref(spec);
     if (rc != 0) {
         char msg[320];
@@ -626,14 +619,7 @@ CLI_COMMAND(
     "checkpoint), run CMA-ES exactly as the daemon's workers do, resuming from the\n"
     "checkpoint, post progress and the checkpoint after every generation, then the\n"
     "optimized assembly as the job's result step. The daemon's Slurm executor\n"
-    "submits this in a generated batch script; it is not meant to be run by hand.\n\n"
-    "  --api URL        the daemon's API as the compute nodes reach it\n"
-    "  --job ID         the job\n"
-    "  --token T        its job-run token (or the LINKAGE_JOB_TOKEN variable)\n"
-    "  --threads N      evaluation threads (default SLURM_CPUS_PER_TASK, else 1);\n"
-    "                   the result does not depend on it\n"
-    "  --retry-for S    keep retrying an unreachable API (or a 5xx) for S seconds\n"
-    "                   (default 600)\n\n"
+    "submits this in a generated batch script; it is not meant to be run by hand.\n\n",
     "Exit: 0 result posted, or stopped as the daemon asked (cancel, pause); 1 the\n"
     "job failed or its lease went to another run; 2 usage; 3 the API stayed out of\n"
     "reach.\n",

@@ -7,7 +7,6 @@
 #include <signal.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 #include <unistd.h>
 
 #include "cli/cli.h"
@@ -26,7 +25,7 @@ struct run_ctx {
     const char *checkpoint;
     int tty;
     long long budget;
-    int write_failed;
+    int write_failed; /* -errno of the first checkpoint that could not be written */
 };
 
 static int progress(void *ctx, const struct lk_optrun_progress *p)
@@ -41,14 +40,14 @@ static int progress(void *ctx, const struct lk_optrun_progress *p)
                 done, "##############################", width - done, "", p->generation,
                 p->evaluations, p->best, p->terms.marker_rms, p->terms.sigma_min_min);
     }
-    return interrupted;
+    return interrupted || c->write_failed;
 }
 
 static void checkpoint(void *ctx, const void *blob, size_t n)
 {
     struct run_ctx *c = ctx;
-    if (c->checkpoint && lk_io_write_file(c->checkpoint, blob, n) != 0)
-        c->write_failed = 1;
+    if (c->checkpoint && !c->write_failed)
+        c->write_failed = lk_io_write_file(c->checkpoint, blob, n);
 }
 
 static json_t *terms_json(const struct lk_objective_terms *t)
@@ -93,49 +92,32 @@ static int target_from_file(const char *cmd, const char *path, struct lk_target 
 static int run_optimize(int argc, char **argv)
 {
     const char *cmd = "optimize", *file = NULL, *target = NULL, *out = NULL, *ck = NULL;
-    const char *resume = NULL, *v;
+    const char *resume = NULL;
     long evals = 2000, seed = 1, threads = 1;
     double sigma0 = 0.05;
     int no_singular = 0;
-    for (int i = 1; i < argc; i++) {
-        int missing = 0;
-        if ((v = cli_opt_value(argc, argv, &i, "--target", &missing)))
-            target = v;
-        else if ((v = cli_opt_value(argc, argv, &i, "--evals", &missing))) {
-            if (cli_parse_int(v, 1, 100000000L, &evals))
-                return cli_fail(cmd, "--evals takes a positive integer, got '%s'", v);
-        } else if ((v = cli_opt_value(argc, argv, &i, "--seed", &missing))) {
-            if (cli_parse_int(v, 0, 0x7fffffffL, &seed))
-                return cli_fail(cmd, "--seed takes a non-negative integer, got '%s'", v);
-        } else if ((v = cli_opt_value(argc, argv, &i, "--threads", &missing))) {
-            if (cli_parse_int(v, 1, 64, &threads))
-                return cli_fail(cmd, "--threads takes an integer from 1 to 64, got '%s'", v);
-        } else if ((v = cli_opt_value(argc, argv, &i, "--sigma0", &missing))) {
-            if (cli_parse_double(v, &sigma0) || !(sigma0 > 0))
-                return cli_fail(cmd, "--sigma0 takes a positive step (in units of L), got '%s'",
-                                v);
-        } else if ((v = cli_opt_value(argc, argv, &i, "--checkpoint", &missing)))
-            ck = v;
-        else if ((v = cli_opt_value(argc, argv, &i, "--resume", &missing)))
-            resume = v;
-        else if (strcmp(argv[i], "--no-singular") == 0)
-            no_singular = 1;
-        else if ((v = cli_opt_value(argc, argv, &i, "-o", &missing)))
-            out = v;
-        else if (missing)
-            return cli_fail(cmd, "%s needs a value", argv[i]);
-        else if (argv[i][0] == '-' && argv[i][1])
-            return cli_fail(cmd, "unknown option '%s' (see linkage optimize --help)", argv[i]);
-        else if (!file)
-            file = argv[i];
-        else
-            return cli_fail(cmd, "one MECH only, got '%s' too", argv[i]);
-    }
-    if (!file || !out)
-        return cli_fail(cmd, "needs MECH and -o OUT (see linkage optimize --help)");
+    struct lk_opt opts[] = {
+        LK_OPT_NEEDED("MECH", &file),
+        {"--target", "INPUT", LK_OPT_STRING, &target,
+         .help = "optimize against the motion of INPUT (default: MECH's own `target`)"},
+        {"--evals", "N", LK_OPT_INT, &evals, .lo = 1, .hi = 100000000L,
+         .what = "a positive integer", .help = "evaluation budget (default 2000)"},
+        CLI_OPT_SEED(&seed, "random seed (default 1); the result does not depend on -T"),
+        CLI_OPT_THREADS(&threads, "threads evaluating the population (default 1)"),
+        {"--sigma0", "X", LK_OPT_POSITIVE, &sigma0,
+         .what = "a positive step (in units of L)",
+         .help = "initial step in units of L (default 0.05)"},
+        {"--checkpoint", "F", LK_OPT_STRING, &ck,
+         .help = "write the optimizer state to F every generation"},
+        {"--resume", "F", LK_OPT_STRING, &resume,
+         .help = "continue from the checkpoint F (and keep writing it)"},
+        {"--no-singular", NULL, LK_OPT_FLAG, &no_singular,
+         .help = "drop E_singular (motion terms only, for comparison)"},
+        CLI_OPT_OUT_NEEDED(&out, "the optimized mechanism (\"-\" for standard output)"),
+        LK_OPT_END};
     struct lk_assembly a;
-    int rc = cli_read_assembly(cmd, file, &a);
-    if (rc)
+    int rc;
+    if (cli_parse_read(cmd, opts, argc, argv, &a, &rc))
         return rc;
     struct lk_target tg = {0};
     if (target && (rc = target_from_file(cmd, target, &tg))) {
@@ -169,12 +151,11 @@ static int run_optimize(int argc, char **argv)
     opt.resume_len = blen;
     struct sigaction sa = {.sa_handler = on_sigint}, old;
     sigaction(SIGINT, &sa, &old);
-    struct timespec t0, t1;
-    clock_gettime(CLOCK_MONOTONIC, &t0);
+    double t0 = cli_seconds();
     struct lk_optrun_result res;
     struct lk_error err;
     rc = lk_optrun(&a, target ? &tg : NULL, &opt, &res, &err);
-    clock_gettime(CLOCK_MONOTONIC, &t1);
+    double seconds = cli_seconds() - t0;
     sigaction(SIGINT, &old, NULL);
     if (ctx.tty)
         fputc('\n', stderr);
@@ -182,9 +163,12 @@ static int run_optimize(int argc, char **argv)
         rc = cli_fail_err(cmd, file, &err);
         goto out;
     }
-    if (ctx.write_failed)
-        fprintf(stderr, "linkage optimize: warning: could not write the checkpoint %s\n",
-                ctx.checkpoint);
+    if (ctx.write_failed) { /* stopped at the first generation it could not save */
+        rc = cli_fail(cmd, "cannot write the checkpoint %s: %s", ctx.checkpoint,
+                      strerror(-ctx.write_failed));
+        lk_optrun_result_release(&res);
+        goto out;
+    }
     if (res.canceled) {
         if (ctx.checkpoint)
             fprintf(stderr, "linkage optimize: interrupted after %lld evaluations; the "
@@ -198,9 +182,7 @@ static int run_optimize(int argc, char **argv)
         rc = 130;
         goto out;
     }
-    char *text = lk_io_write_assembly(&res.assembly);
-    rc = text ? cli_write_text(cmd, out, text) : cli_fail(cmd, "out of memory");
-    free(text);
+    rc = cli_write_assembly(cmd, out, &res.assembly);
     if (!rc) {
         json_t *o = json_object();
         json_object_set_new(o, "before", terms_json(&res.before));
@@ -212,13 +194,8 @@ static int run_optimize(int argc, char **argv)
         json_object_set_new(o, "evaluations", json_integer(res.evaluations));
         json_object_set_new(o, "generations", json_integer(res.generations));
         json_object_set_new(o, "stop", json_string(res.stop));
-        json_object_set_new(o, "seconds", json_real((t1.tv_sec - t0.tv_sec) +
-                                                    (t1.tv_nsec - t0.tv_nsec) / 1e9));
-        char *line = json_dumps(o, JSON_COMPACT | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(8));
-        if (line)
-            printf("%s\n", line);
-        free(line);
-        json_decref(o);
+        json_object_set_new(o, "seconds", json_real(seconds));
+        cli_print_json(stdout, o, 8);
     }
     lk_optrun_result_release(&res);
 out:
@@ -239,14 +216,7 @@ CLI_COMMAND(optimize, "optimize", "optimize a mechanism's added pins with CMA-ES
             "terminal, writes the optimized mechanism to OUT and a summary JSON line on\n"
             "stdout (terms, marker_rms and sigma_min_min before and after, evaluations,\n"
             "seconds). Ctrl-C stops after the current generation; the checkpoint (written\n"
-            "every generation) continues it with --resume, exactly as if uninterrupted.\n\n"
-            "  --evals N        evaluation budget (default 2000)\n"
-            "  --seed S         random seed (default 1); the result does not depend on -T\n"
-            "  --threads T      threads evaluating the population (default 1)\n"
-            "  --sigma0 X       initial step in units of L (default 0.05)\n"
-            "  --checkpoint F   write the optimizer state to F every generation\n"
-            "  --resume F       continue from the checkpoint F (and keep writing it)\n"
-            "  --no-singular    drop E_singular (motion terms only, for comparison)\n\n"
+            "every generation) continues it with --resume, exactly as if uninterrupted.\n\n",
             "Exit: 0 done, 2 bad input, 130 interrupted.\n",
             run_optimize)
 
@@ -254,35 +224,24 @@ CLI_COMMAND(optimize, "optimize", "optimize a mechanism's added pins with CMA-ES
 
 static int run_robustness(int argc, char **argv)
 {
-    const char *cmd = "robustness", *file = NULL, *tol_s = NULL, *flip_s = NULL, *v;
+    const char *cmd = "robustness", *file = NULL, *tol_s = NULL, *flip_s = NULL;
     long trials = 100, seed = 1;
-    for (int i = 1; i < argc; i++) {
-        int missing = 0;
-        if ((v = cli_opt_value(argc, argv, &i, "--tolerance", &missing)))
-            tol_s = v;
-        else if ((v = cli_opt_value(argc, argv, &i, "--flip", &missing)))
-            flip_s = v;
-        else if ((v = cli_opt_value(argc, argv, &i, "--trials", &missing))) {
-            if (cli_parse_int(v, 1, 1000000, &trials))
-                return cli_fail(cmd, "--trials takes a positive integer, got '%s'", v);
-        } else if ((v = cli_opt_value(argc, argv, &i, "--seed", &missing))) {
-            if (cli_parse_int(v, 0, 0x7fffffffL, &seed))
-                return cli_fail(cmd, "--seed takes a non-negative integer, got '%s'", v);
-        } else if (missing)
-            return cli_fail(cmd, "%s needs a value", argv[i]);
-        else if (argv[i][0] == '-' && argv[i][1])
-            return cli_fail(cmd, "unknown option '%s' (see linkage robustness --help)",
-                            argv[i]);
-        else if (!file)
-            file = argv[i];
-        else
-            return cli_fail(cmd, "one MECH only, got '%s' too", argv[i]);
-    }
-    if (!file || !tol_s)
-        return cli_fail(cmd, "needs MECH and --tolerance T (see linkage robustness --help)");
+    struct lk_opt opts[] = {
+        LK_OPT_NEEDED("MECH", &file),
+        {"--tolerance", "T", LK_OPT_STRING, &tol_s, .flags = LK_OPT_REQUIRED,
+         .help = "largest offset of a pin coordinate: a length in file units, or a "
+                 "fraction of L such as 0.005L"},
+        {"--trials", "N", LK_OPT_INT, &trials, .lo = 1, .hi = 1000000,
+         .what = "a positive integer",
+         .help = "perturbed copies simulated (default 100)"},
+        CLI_OPT_SEED(&seed, "seed of the perturbations (default 1)"),
+        {"--flip", "D", LK_OPT_STRING, &flip_s,
+         .help = "a marker further than D from the unperturbed motion counts as a flip "
+                 "(default 0.05L)"},
+        LK_OPT_END};
     struct lk_assembly a;
-    int rc = cli_read_assembly(cmd, file, &a);
-    if (rc)
+    int rc;
+    if (cli_parse_read(cmd, opts, argc, argv, &a, &rc))
         return rc;
     double L = a.has_target ? a.target.characteristic_length : lk_assembly_length(&a);
     double tol, flip;
@@ -294,7 +253,7 @@ static int run_robustness(int argc, char **argv)
         size_t n = strlen(vals[k]);
         int frac = n > 1 && (vals[k][n - 1] == 'L' || vals[k][n - 1] == 'l');
         snprintf(buf, sizeof buf, "%.*s", (int)(frac ? n - 1 : n), vals[k]);
-        if (cli_parse_double(buf, outs[k]) || *outs[k] < 0) {
+        if (lk_opts_double(buf, outs[k]) || *outs[k] < 0) {
             lk_assembly_release(&a);
             return cli_fail(cmd, "%s takes a length (file units) or a fraction of L such as "
                             "0.005L, got '%s'",
@@ -315,11 +274,7 @@ static int run_robustness(int argc, char **argv)
                               (double)(r.locked + r.jumped + r.flipped) / r.trials,
                               "worst_deviation", r.worst_deviation, "characteristic_length",
                               L, "tolerance_over_L", tol / L);
-        char *line = json_dumps(o, JSON_COMPACT | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(6));
-        if (line)
-            printf("%s\n", line);
-        free(line);
-        json_decref(o);
+        cli_print_json(stdout, o, 6);
     }
     lk_assembly_release(&a);
     return rc;
@@ -332,5 +287,6 @@ CLI_COMMAND(robustness, "robustness", "share of fabrication-perturbed copies tha
             "or a fraction of L written like 0.005L), simulate each of N trials (default\n"
             "100) and report how many lock, jump branch, or flip to another configuration\n"
             "(a marker strays more than D from the unperturbed motion; default 0.05L), and\n"
-            "the worst marker deviation over L (PAPER.md Fig. 11).\n",
+            "the worst marker deviation over L (PAPER.md Fig. 11). Prints one JSON line.\n\n",
+            "Exit: 0 done, 2 bad input.\n",
             run_robustness)

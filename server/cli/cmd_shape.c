@@ -6,7 +6,6 @@
 #include <jansson.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 
 #include "cli/cli.h"
 #include "lk/fab.h"
@@ -16,28 +15,32 @@
 
 #define MAX_LINK_OPTS 256
 
-static double now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return ts.tv_sec + 1e-9 * ts.tv_nsec;
-}
-
 struct link_opt {
     const char *arg; /* "ID=T" as given */
     char id[128];
     double tension;
 };
 
-static int parse_link(const char *v, struct link_opt *o)
+struct link_opts {
+    int n;
+    struct link_opt v[MAX_LINK_OPTS];
+};
+
+/* One more "ID=T" (T from 0 to 100) into the struct link_opts `dest`. 0 or -1. */
+static int parse_link(const char *v, void *dest)
 {
+    struct link_opts *l = dest;
+    struct link_opt *o = &l->v[l->n];
     const char *eq = strrchr(v, '=');
-    if (!eq || eq == v || (size_t)(eq - v) >= sizeof o->id)
+    if (l->n == MAX_LINK_OPTS || !eq || eq == v || (size_t)(eq - v) >= sizeof o->id)
         return -1;
     memcpy(o->id, v, (size_t)(eq - v));
     o->id[eq - v] = '\0';
     o->arg = v;
-    return cli_parse_double(eq + 1, &o->tension) || !(o->tension >= 0) ? -1 : 0;
+    if (lk_opts_double(eq + 1, &o->tension) || !(o->tension >= 0) || o->tension > 100)
+        return -1;
+    l->n++;
+    return 0;
 }
 
 static json_t *stats_json(const struct lk_shape_stats *s)
@@ -47,52 +50,26 @@ static json_t *stats_json(const struct lk_shape_stats *s)
 
 static int run_shape(int argc, char **argv)
 {
-    const char *file = NULL, *out = NULL, *v;
+    const char *file = NULL, *out = NULL;
     double tension = 1;
     long samples = 0;
-    static struct link_opt links[MAX_LINK_OPTS];
-    int n_links = 0;
-    for (int i = 1; i < argc; i++) {
-        int missing = 0;
-        if ((v = cli_opt_value(argc, argv, &i, "--tension", &missing))) {
-            if (cli_parse_double(v, &tension) || !(tension >= 0) || tension > 100)
-                return cli_fail("shape",
-                                "--tension takes a number from 0 to 100, got '%s'", v);
-        } else if ((v = cli_opt_value(argc, argv, &i, "--link", &missing))) {
-            if (n_links == MAX_LINK_OPTS)
-                return cli_fail("shape", "at most %d --link options", MAX_LINK_OPTS);
-            if (parse_link(v, &links[n_links]) || links[n_links].tension > 100)
-                return cli_fail(
-                    "shape", "--link takes ID=T with T a number from 0 to 100, got '%s'",
-                    v);
-            n_links++;
-        } else if ((v = cli_opt_value(argc, argv, &i, "--samples", &missing))) {
-            if (cli_parse_int(v, 8, LK_MAX_SAMPLES, &samples))
-                return cli_fail("shape",
-                                "--samples takes an integer from 8 to %d, got '%s'",
-                                LK_MAX_SAMPLES, v);
-        } else if ((v = cli_opt_value(argc, argv, &i, "-o", &missing))) {
-            out = v;
-        } else if (missing) {
-            return cli_fail("shape", "%s needs a value", argv[i]);
-        } else if (argv[i][0] == '-' && argv[i][1]) {
-            return cli_fail("shape", "unknown option '%s' (see linkage shape --help)",
-                            argv[i]);
-        } else if (!file) {
-            file = argv[i];
-        } else {
-            return cli_fail("shape", "one MECH only, got '%s' too", argv[i]);
-        }
-    }
-    if (!file)
-        return cli_fail("shape", "missing MECH (see linkage shape --help)");
-    if (!out)
-        return cli_fail("shape", "missing -o OUT");
+    static struct link_opts links;
+    struct lk_opt opts[] = {
+        LK_OPT_NEEDED("MECH", &file),
+        {"--tension", "T", LK_OPT_DOUBLE, &tension, .min = 0, .max = 100,
+         .help = "tension of every link (default 1; 0: straight)"},
+        {"--link", "ID=T", LK_OPT_CUSTOM, &links, .parse = parse_link,
+         .flags = LK_OPT_REPEAT, .limit = MAX_LINK_OPTS,
+         .what = "ID=T with T a number from 0 to 100",
+         .help = "tension of link ID (repeatable)"},
+        CLI_OPT_SAMPLES(&samples, "samples of the cycle used (default: the file's)"),
+        CLI_OPT_OUT_NEEDED(&out, "the shaped mechanism (\"-\" for standard output)"),
+        LK_OPT_END};
     struct lk_assembly a;
-    int rc = cli_read_assembly("shape", file, &a);
-    if (rc)
+    int rc;
+    if (cli_parse_read("shape", opts, argc, argv, &a, &rc))
         return rc;
-    double t0 = now();
+    double t0 = cli_seconds();
     struct lk_shape sh;
     struct lk_motion m;
     struct lk_error err;
@@ -104,21 +81,20 @@ static int run_shape(int argc, char **argv)
         rc = CLI_INTERNAL;
         goto done;
     }
-    for (int k = 0; k < n_links; k++) {
-        int c = lk_assembly_find_component(&a, links[k].id);
+    for (int k = 0; k < links.n; k++) {
+        const struct link_opt *l = &links.v[k];
+        int c = lk_assembly_find_component(&a, l->id);
         if (c < 0) {
-            rc = cli_fail("shape", "--link %s: no component '%s'", links[k].arg,
-                          links[k].id);
+            rc = cli_fail("shape", "--link %s: no component '%s'", l->arg, l->id);
             goto done;
         }
         if (sh.link[c] < 0) {
-            rc = cli_fail("shape", "--link %s: '%s' is not a link (%s)", links[k].arg,
-                          links[k].id,
+            rc = cli_fail("shape", "--link %s: '%s' is not a link (%s)", l->arg, l->id,
                           a.comps[c].n_outline >= 3 ? "it has an outline"
                                                     : "it has fewer than two pins");
             goto done;
         }
-        sh.links[sh.link[c]].tension = links[k].tension;
+        sh.links[sh.link[c]].tension = l->tension;
     }
     struct lk_sim_options so = {.samples = (int)samples, .flags = LK_SIM_NO_SIGMA};
     if ((rc = lk_simulate(&a, &so, &m, &err))) {
@@ -135,7 +111,7 @@ static int run_shape(int argc, char **argv)
         rc = CLI_INTERNAL;
         goto done;
     }
-    double secs = now() - t0;
+    double secs = cli_seconds() - t0;
     int layered = 0;
     for (int c = 0; c < a.n_comps; c++)
         layered |= lk_export_component_layer(&a.comps[c]) >= 0;
@@ -154,29 +130,19 @@ static int run_shape(int argc, char **argv)
     json_decref(doc);
     rc = dtext ? lk_export_set_extra_json(&a.extra, "shaping", dtext) : LK_ENOMEM;
     free(dtext);
-    char *text = rc ? NULL : lk_io_write_assembly(&a);
-    if (!text) {
+    if (rc) {
         fprintf(stderr, "linkage shape: out of memory\n");
         rc = CLI_INTERNAL;
         goto done;
     }
-    rc = cli_write_text("shape", out, text);
-    free(text);
-    if (!rc) {
-        json_t *sum =
-            json_pack("{s:i, s:i, s:i, s:b, s:f, s:o, s:o, s:f}", "links", sh.n_links,
-                      "joints", after.joints, "samples", after.samples, "motion_valid",
-                      m.valid, "tension", tension, "before", stats_json(&before), "after",
-                      stats_json(&after), "seconds", secs);
-        char *s = sum ? json_dumps(sum, JSON_COMPACT | JSON_PRESERVE_ORDER |
-                                            JSON_REAL_PRECISION(8))
-                      : NULL;
-        FILE *to = strcmp(out, "-") == 0 ? stderr : stdout;
-        if (s)
-            fprintf(to, "%s\n", s);
-        free(s);
-        json_decref(sum);
-    }
+    if (!(rc = cli_write_assembly("shape", out, &a)))
+        cli_print_json(cli_to_stdout(out) ? stderr : stdout,
+                       json_pack("{s:i, s:i, s:i, s:b, s:f, s:o, s:o, s:f}", "links",
+                                 sh.n_links, "joints", after.joints, "samples",
+                                 after.samples, "motion_valid", m.valid, "tension",
+                                 tension, "before", stats_json(&before), "after",
+                                 stats_json(&after), "seconds", secs),
+                       8);
 done:
     lk_motion_release(&m);
     lk_shape_release(&sh);
@@ -196,9 +162,5 @@ CLI_COMMAND(
     "a \"shape\" on every link and a \"shaping\" summary to OUT and prints a JSON\n"
     "line: links, joints, samples, motion_valid, tension, and the mean and max\n"
     "tangent change (radians) and mean cost before (straight) and after.\n"
-    "`linkage export` and `linkage layers` then use the curves.\n\n"
-    "  --tension T    tension of every link (default 1; 0: straight)\n"
-    "  --link ID=T    tension of link ID (repeatable)\n"
-    "  --samples N    samples of the cycle used (default: the file's)\n\n"
-    "Exit: 0 written, 2 bad input.\n",
-    run_shape)
+    "`linkage export` and `linkage layers` then use the curves.\n\n",
+    "Exit: 0 written, 2 bad input.\n", run_shape)

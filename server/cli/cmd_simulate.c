@@ -42,32 +42,15 @@ static json_t *num_or_null(double x)
 
 static int run_simulate(int argc, char **argv)
 {
-    const char *file = NULL, *out = "-", *v;
+    const char *file = NULL, *out = "-";
     long samples = 0;
-    for (int i = 1; i < argc; i++) {
-        int missing = 0;
-        if ((v = cli_opt_value(argc, argv, &i, "--samples", &missing))) {
-            if (cli_parse_int(v, 8, LK_MAX_SAMPLES, &samples))
-                return cli_fail("simulate", "--samples takes an integer from 8 to %d, got '%s'",
-                                LK_MAX_SAMPLES, v);
-        } else if ((v = cli_opt_value(argc, argv, &i, "-o", &missing))) {
-            out = v;
-        } else if (missing) {
-            return cli_fail("simulate", "%s needs a value", argv[i]);
-        } else if (argv[i][0] == '-' && argv[i][1]) {
-            return cli_fail("simulate", "unknown option '%s' (see linkage simulate --help)",
-                            argv[i]);
-        } else if (!file) {
-            file = argv[i];
-        } else {
-            return cli_fail("simulate", "one FILE only, got '%s' too", argv[i]);
-        }
-    }
-    if (!file)
-        return cli_fail("simulate", "missing FILE (see linkage simulate --help)");
+    struct lk_opt opts[] = {
+        LK_OPT_NEEDED("FILE", &file),
+        CLI_OPT_SAMPLES(&samples, "samples per cycle (default: the file's `samples`)"),
+        CLI_OPT_OUT(&out, "write to OUT instead of standard output"), LK_OPT_END};
     struct lk_assembly a;
-    int rc = cli_read_assembly("simulate", file, &a);
-    if (rc)
+    int rc;
+    if (cli_parse_read("simulate", opts, argc, argv, &a, &rc))
         return rc;
     struct lk_motion m;
     struct lk_error err;
@@ -77,23 +60,9 @@ static int run_simulate(int argc, char **argv)
         lk_assembly_release(&a);
         return rc;
     }
-    json_t *doc = lk_io_motion_to_json(&a, &m);
-    char *text = doc ? json_dumps(doc, JSON_COMPACT | JSON_REAL_PRECISION(17)) : NULL;
-    if (!text) {
-        rc = cli_fail("simulate", "out of memory");
-    } else {
-        size_t n = strlen(text);
-        char *t2 = realloc(text, n + 2);
-        if (t2) {
-            text = t2;
-            strcpy(text + n, "\n");
-        }
-        rc = cli_write_text("simulate", out, text);
-        if (!rc && !m.valid)
-            rc = CLI_INVALID;
-    }
-    free(text);
-    json_decref(doc);
+    rc = cli_write_json("simulate", out, lk_io_motion_to_json(&a, &m), 17);
+    if (!rc && !m.valid)
+        rc = CLI_INVALID;
     lk_motion_release(&m);
     lk_assembly_release(&a);
     return rc;
@@ -104,9 +73,7 @@ CLI_COMMAND(simulate, "simulate", "run an assembly through one crank turn, write
             "Simulate the linkage-assembly FILE through one turn of its phase driver and\n"
             "write a linkage-motion JSON document: every component's state and every\n"
             "marker's position per sample, the smallest singular value of the normalised\n"
-            "constraint Jacobian (sigma_min), and events (lock, branch-jump, no-closure).\n\n"
-            "  --samples N   samples per cycle (default: the file's `samples`)\n"
-            "  -o OUT        write to OUT instead of standard output\n\n"
+            "constraint Jacobian (sigma_min), and events (lock, branch-jump, no-closure).\n\n",
             "Exit: 0 valid motion, 1 simulated but invalid (see events), 2 bad input.\n",
             run_simulate)
 
@@ -165,24 +132,16 @@ static int check_motion(struct lk_assembly *a, const char *target_file, struct l
 
 static int run_check(int argc, char **argv)
 {
-    const char *file = NULL, *target = NULL, *v;
-    for (int i = 1; i < argc; i++) {
-        int missing = 0;
-        if ((v = cli_opt_value(argc, argv, &i, "--target", &missing))) {
-            target = v;
-        } else if (missing) {
-            return cli_fail("check", "%s needs a value", argv[i]);
-        } else if (argv[i][0] == '-' && argv[i][1]) {
-            return cli_fail("check", "unknown option '%s' (see linkage check --help)",
-                            argv[i]);
-        } else if (!file) {
-            file = argv[i];
-        } else {
-            return cli_fail("check", "one FILE only, got '%s' too", argv[i]);
-        }
-    }
-    if (!file)
-        return cli_fail("check", "missing FILE (see linkage check --help)");
+    const char *file = NULL, *target = NULL;
+    struct lk_opt opts[] = {
+        LK_OPT_NEEDED("FILE", &file),
+        {"--target", "INPUT", LK_OPT_STRING, &target,
+         .help = "compare with the motion of the assembly INPUT (default: the file's own "
+                 "`target`, else its own motion)"},
+        LK_OPT_END};
+    int rc;
+    if (cli_parse("check", opts, argc, argv, &rc))
+        return rc;
     struct lk_assembly a;
     struct lk_error err;
     if (lk_io_read_assembly_file(file, &a, &err) != 0) {
@@ -193,7 +152,7 @@ static int run_check(int argc, char **argv)
     struct lk_motion m;
     double rms = NAN, max = NAN;
     int have = 0;
-    int rc = check_motion(&a, target, &m, &rms, &max, &have);
+    rc = check_motion(&a, target, &m, &rms, &max, &have);
     if (rc) {
         lk_assembly_release(&a);
         return rc;
@@ -223,11 +182,7 @@ static int run_check(int argc, char **argv)
         json_array_append_new(ev, e);
     }
     json_object_set_new(o, "events", ev);
-    char *text = json_dumps(o, JSON_COMPACT | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(10));
-    if (text)
-        printf("%s\n", text);
-    free(text);
-    json_decref(o);
+    cli_print_json(stdout, o, 10);
     rc = m.valid ? CLI_OK : CLI_INVALID;
     lk_motion_release(&m);
     lk_assembly_release(&a);
@@ -239,8 +194,6 @@ CLI_COMMAND(check, "check", "validate an assembly and summarise its motion in on
             "Read and validate the linkage-assembly FILE, simulate one cycle and print one\n"
             "JSON line: valid, components, pins, motors, dof_ok, sigma_min_min,\n"
             "sigma_min_median, closure, marker_rms, marker_max (marker distances to the\n"
-            "target divided by its characteristic length), and the events.\n\n"
-            "  --target INPUT   compare with the motion of the assembly INPUT (default:\n"
-            "                   the file's own `target`, else its own motion)\n\n"
+            "target divided by its characteristic length), and the events.\n\n",
             "Exit: 0 valid, 1 simulates but invalid, 2 malformed input (message on stderr).\n",
             run_check)

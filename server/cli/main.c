@@ -48,13 +48,8 @@ int main(int argc, char **argv)
     }
     for (int i = 0; i < cli_n_commands; i++) {
         const struct cli_command *c = cli_commands[i];
-        if (strcmp(argv[1], c->name) != 0)
-            continue;
-        if (cli_wants_help(argc - 1, argv + 1)) {
-            fputs(c->usage, stdout);
-            return 0;
-        }
-        return c->run(argc - 1, argv + 1);
+        if (strcmp(argv[1], c->name) == 0)
+            return c->run(argc - 1, argv + 1); /* --help too: cli_parse() */
     }
     fprintf(stderr, "linkage: unknown command '%s' (see linkage --help)\n", argv[1]);
     return CLI_BADINPUT;

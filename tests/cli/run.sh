@@ -183,5 +183,7 @@ expect robustness 0 "$L" robustness "$tmp/full.json" --tolerance 0.002L --trials
 expect robustness-bad-tol 2 "$L" robustness "$tmp/full.json" --tolerance 2xL &&
     grep -q "fraction of L" "$tmp/err" && ok robustness-bad-tol || bad robustness-bad-tol "$(cat "$tmp/err")"
 
+. tests/cli/output.sh
+
 echo "cli: $pass passed, $fail failed"
 [ "$fail" -eq 0 ]
