@@ -13,6 +13,7 @@ endif
 LDLIBS_CORE := -lklu -llapacke -lopenblas -lm
 LDLIBS_IO   := -ljansson
 LDLIBS_D    := -lmicrohttpd -lsqlite3 -luv -largon2
+LDLIBS_CLI  := -lcurl
 LDFLAGS ?=
 LDFLAGS += -pthread
 
@@ -67,7 +68,7 @@ $(LIBLKIO): $(call obj,$(IO_SRC))
 	ar rcs $@ $^
 
 $(LINKAGE): $(call obj,$(CLI_SRC)) $(LIBLKIO) $(LIBLK)
-	$(CC) $(LDFLAGS) -o $@ $^ $(LDLIBS_IO) $(LDLIBS_CORE)
+	$(CC) $(LDFLAGS) -o $@ $^ $(LDLIBS_CLI) $(LDLIBS_IO) $(LDLIBS_CORE)
 $(DAEMON): $(call obj,$(DAEMON_SRC)) $(LIBLKIO) $(LIBLK)
 	$(CC) $(LDFLAGS) -o $@ $^ $(LDLIBS_D) $(LDLIBS_IO) $(LDLIBS_CORE)
 # Test-only daemon whose default SQLite VFS models the page cache and crashes on cue

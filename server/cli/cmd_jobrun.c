@@ -7,297 +7,185 @@
  * the result. The daemon's answer to each progress post says whether to stop (cancel,
  * pause, or the lease went to another run).
  *
- * The HTTP client is HTTP/1.1 over a plain socket, one connection per request
- * (Connection: close): the API is reached on loopback or a cluster-internal network, so
- * there is no TLS. A request that cannot connect, or gets a 5xx, is retried with backoff
- * for --retry-for seconds (the daemon may be restarting); 4xx answers are final.
+ * HTTP goes through libcurl (plain HTTP/1.1, no proxy: the API is reached on loopback or
+ * a cluster-internal network), one connection kept open for the whole run. A request
+ * that cannot connect, or gets a 5xx, is retried with backoff for --retry-for seconds
+ * (the daemon may be restarting); 4xx answers are final.
  */
+#include <curl/curl.h>
 #include <errno.h>
-#include <fcntl.h>
 #include <math.h>
-#include <netdb.h>
-#include <poll.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <strings.h>
-#include <sys/socket.h>
 #include <time.h>
-#include <unistd.h>
 
 #include "cli/cli.h"
 #include "lk/io.h"
 #include "lk/optrun.h"
 
 #define CONNECT_TIMEOUT_MS 10000
-#define IO_TIMEOUT_S       120
+#define IO_TIMEOUT_S       120 /* an answer that stalls this long is given up */
 #define REPLY_CAP          (256u << 20)
 
 static const char *const cmd = "job-run";
 
-
-
 /* ---------------------------------------------------------------- HTTP client */
 
-struct url {
-    char host[256]; /* without brackets */
-    char port[8];
-    char base[512]; /* path prefix without the trailing '/' ("" or "/linkage") */
-    char hosthdr[300];
+struct api {
+    CURL *curl;
+    struct curl_slist *get_headers, *post_headers;
+    char base[1024];   /* "http://host:port/prefix", without a trailing '/' */
+    char hosthdr[300]; /* "host:port", for messages */
+    char errbuf[CURL_ERROR_SIZE];
 };
-
-/* Parse "http://host[:port][/prefix]" (host may be "[v6]"). 0 or -1. */
-static int parse_url(const char *s, struct url *u)
-{
-    memset(u, 0, sizeof *u);
-    if (strncmp(s, "http://", 7) != 0)
-        return -1;
-    const char *h = s + 7, *e;
-    if (*h == '[') {
-        e = strchr(h, ']');
-        if (!e || (size_t)(e - h - 1) >= sizeof u->host || e == h + 1)
-            return -1;
-        memcpy(u->host, h + 1, (size_t)(e - h - 1));
-        e++;
-    } else {
-        e = h + strcspn(h, ":/");
-        if (e == h || (size_t)(e - h) >= sizeof u->host)
-            return -1;
-        memcpy(u->host, h, (size_t)(e - h));
-    }
-    snprintf(u->port, sizeof u->port, "80");
-    if (*e == ':') {
-        char *end;
-        long p = strtol(e + 1, &end, 10);
-        if (end == e + 1 || p < 1 || p > 65535 || (*end && *end != '/'))
-            return -1;
-        snprintf(u->port, sizeof u->port, "%ld", p);
-        e = end;
-    }
-    if (*e && *e != '/')
-        return -1;
-    snprintf(u->base, sizeof u->base, "%s", e);
-    size_t n = strlen(u->base);
-    while (n > 0 && u->base[n - 1] == '/')
-        u->base[--n] = '\0';
-    snprintf(u->hosthdr, sizeof u->hosthdr, strchr(u->host, ':') ? "[%s]:%s" : "%s:%s",
-             u->host, u->port);
-    return 0;
-}
-
-/* A connected socket to `u`, or -1 with `err`. */
-static int dial(const struct url *u, char *err, size_t errn)
-{
-    struct addrinfo hints = {.ai_socktype = SOCK_STREAM, .ai_family = AF_UNSPEC}, *res;
-    int rc = getaddrinfo(u->host, u->port, &hints, &res);
-    if (rc != 0) {
-        snprintf(err, errn, "cannot resolve %s: %s", u->host, gai_strerror(rc));
-        return -1;
-    }
-    int fd = -1;
-    snprintf(err, errn, "cannot connect to %s", u->hosthdr);
-    for (struct addrinfo *a = res; a && fd < 0; a = a->ai_next) {
-        fd = socket(a->ai_family, a->ai_socktype | SOCK_CLOEXEC | SOCK_NONBLOCK,
-                    a->ai_protocol);
-        if (fd < 0)
-            continue;
-        int ok = connect(fd, a->ai_addr, a->ai_addrlen) == 0;
-        if (!ok && errno == EINPROGRESS) {
-            struct pollfd pf = {fd, POLLOUT, 0};
-            int soerr = 0;
-            socklen_t sl = sizeof soerr;
-            if (poll(&pf, 1, CONNECT_TIMEOUT_MS) == 1 &&
-                getsockopt(fd, SOL_SOCKET, SO_ERROR, &soerr, &sl) == 0 && soerr == 0)
-                ok = 1;
-            else if (soerr)
-                errno = soerr;
-            else
-                errno = ETIMEDOUT;
-        }
-        if (!ok) {
-            snprintf(err, errn, "cannot connect to %s: %s", u->hosthdr, strerror(errno));
-            close(fd);
-            fd = -1;
-        }
-    }
-    freeaddrinfo(res);
-    if (fd >= 0) {
-        fcntl(fd, F_SETFL, fcntl(fd, F_GETFL) & ~O_NONBLOCK);
-        struct timeval tv = {.tv_sec = IO_TIMEOUT_S};
-        setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
-        setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &tv, sizeof tv);
-    }
-    return fd;
-}
 
 struct reply {
     int status;
     char *body; /* NUL-terminated; owned */
     size_t len;
+    FILE *sink; /* open_memstream() over body and len while the answer comes */
+    int too_large;
 };
 
-/* Decode a chunked body in place. 0 or -1. */
-static int unchunk(char *p, size_t n, size_t *out)
+/*
+ * Check "http://host[:port][/prefix]" (host may be "[v6]"; no user, query or fragment)
+ * and keep it in `u` as the base of every request. 0 or -1.
+ */
+static int parse_url(const char *s, struct api *u)
 {
-    size_t r = 0, w = 0;
-    for (;;) {
-        char *end;
-        if (r >= n)
-            return -1;
-        unsigned long sz = strtoul(p + r, &end, 16);
-        char *crlf = memchr(p + r, '\n', n - r);
-        if (end == p + r || !crlf)
-            return -1;
-        r = (size_t)(crlf - p) + 1;
-        if (sz == 0)
-            break;
-        if (sz > n - r)
-            return -1;
-        memmove(p + w, p + r, sz);
-        w += sz;
-        r += sz;
-        if (r + 2 <= n && p[r] == '\r')
-            r++;
-        if (r < n && p[r] == '\n')
-            r++;
+    CURLU *h = curl_url();
+    char *scheme = NULL, *host = NULL, *port = NULL, *path = NULL, *x = NULL;
+    long p = 0;
+    size_t auth = strcspn(s + 7, "/"); /* host[:port]; curl takes "host:" for port 80 */
+    int ok = h && strncmp(s, "http://", 7) == 0 && auth > 0 && s[7 + auth - 1] != ':' &&
+             curl_url_set(h, CURLUPART_URL, s, 0) == CURLUE_OK &&
+             curl_url_get(h, CURLUPART_SCHEME, &scheme, 0) == CURLUE_OK &&
+             strcmp(scheme, "http") == 0 &&
+             curl_url_get(h, CURLUPART_HOST, &host, 0) == CURLUE_OK && *host &&
+             curl_url_get(h, CURLUPART_PORT, &port, CURLU_DEFAULT_PORT) == CURLUE_OK &&
+             lk_opts_long(port, 1, 65535, &p) == 0 &&
+             curl_url_get(h, CURLUPART_PATH, &path, 0) == CURLUE_OK &&
+             curl_url_get(h, CURLUPART_USER, &x, 0) == CURLUE_NO_USER &&
+             curl_url_get(h, CURLUPART_QUERY, &x, 0) == CURLUE_NO_QUERY &&
+             curl_url_get(h, CURLUPART_FRAGMENT, &x, 0) == CURLUE_NO_FRAGMENT;
+    if (ok) {
+        size_t n = strlen(path);
+        while (n > 0 && path[n - 1] == '/')
+            path[--n] = '\0';
+        snprintf(u->hosthdr, sizeof u->hosthdr, "%s:%ld", host, p);
+        ok = snprintf(u->base, sizeof u->base, "http://%s%s", u->hosthdr, path) <
+             (int)sizeof u->base;
     }
-    *out = w;
+    curl_free(scheme);
+    curl_free(host);
+    curl_free(port);
+    curl_free(path);
+    curl_url_cleanup(h);
+    return ok ? 0 : -1;
+}
+
+/* libcurl's write callback: the answer so far, up to REPLY_CAP bytes. */
+static size_t on_data(char *data, size_t size, size_t n, void *ctx)
+{
+    struct reply *r = ctx;
+    size_t k = size * n;
+    long at = ftell(r->sink);
+    if (at < 0 || (size_t)at + k > REPLY_CAP) {
+        r->too_large = at >= 0;
+        return 0; /* CURLE_WRITE_ERROR */
+    }
+    return fwrite(data, 1, k, r->sink);
+}
+
+/* The connection to the API for `token`. 0 or -1 (out of memory). */
+static int api_open(struct api *u, const char *token)
+{
+    char auth[160];
+    snprintf(auth, sizeof auth, "Authorization: Bearer %s", token);
+    u->curl = curl_easy_init();
+    struct curl_slist *g = curl_slist_append(NULL, auth);
+    u->get_headers = g ? curl_slist_append(g, "Accept: application/json") : NULL;
+    struct curl_slist *q = u->get_headers ? curl_slist_append(NULL, auth) : NULL;
+    q = q ? curl_slist_append(q, "Accept: application/json") : NULL;
+    q = q ? curl_slist_append(q, "Content-Type: application/json") : NULL;
+    u->post_headers = q ? curl_slist_append(q, "Expect:") : NULL; /* no 100-continue */
+    if (!u->curl || !u->post_headers)
+        return -1;
+    CURL *c = u->curl;
+    curl_easy_setopt(c, CURLOPT_NOSIGNAL, 1L);
+    curl_easy_setopt(c, CURLOPT_PROTOCOLS_STR, "http");
+    curl_easy_setopt(c, CURLOPT_PROXY, ""); /* not through $http_proxy */
+    curl_easy_setopt(c, CURLOPT_HTTP_VERSION, (long)CURL_HTTP_VERSION_1_1);
+    curl_easy_setopt(c, CURLOPT_USERAGENT, "linkage-job-run");
+    curl_easy_setopt(c, CURLOPT_CONNECTTIMEOUT_MS, (long)CONNECT_TIMEOUT_MS);
+    curl_easy_setopt(c, CURLOPT_LOW_SPEED_LIMIT, 1L);
+    curl_easy_setopt(c, CURLOPT_LOW_SPEED_TIME, (long)IO_TIMEOUT_S);
+    curl_easy_setopt(c, CURLOPT_ERRORBUFFER, u->errbuf);
+    curl_easy_setopt(c, CURLOPT_WRITEFUNCTION, on_data);
     return 0;
 }
 
-/* The value of header `name` in the header block `head` (copied into `out`), or NULL. */
-static const char *header(const char *head, const char *name, char *out, size_t n)
+static void api_close(struct api *u)
 {
-    size_t nl = strlen(name);
-    for (const char *l = strchr(head, '\n'); l; l = strchr(l, '\n')) {
-        l++;
-        if (strncasecmp(l, name, nl) == 0 && l[nl] == ':') {
-            const char *v = l + nl + 1;
-            while (*v == ' ' || *v == '\t')
-                v++;
-            size_t k = strcspn(v, "\r\n");
-            snprintf(out, n, "%.*s", (int)k, v);
-            return out;
-        }
-    }
-    return NULL;
+    curl_easy_cleanup(u->curl);
+    curl_slist_free_all(u->get_headers);
+    curl_slist_free_all(u->post_headers);
 }
 
 /*
- * One request: `method` `u->base``path` with the bearer `token` and the JSON `body`
- * (NULL: none). 0 with `r` filled (free r->body), or -1 with `err` when it could not be
- * sent or no complete answer came.
+ * One request: `method` (GET or POST) `u->base``path` with the JSON `body` (NULL: none).
+ * 0 with `r` filled (free r->body), or -1 with `err` when it could not be sent or no
+ * complete answer came.
  */
-static int request(const struct url *u, const char *method, const char *path,
-                   const char *token, const char *body, struct reply *r, char *err,
-                   size_t errn)
+static int request(struct api *u, const char *method, const char *path, const char *body,
+                   struct reply *r, char *err, size_t errn)
 {
+    char url[1200];
     memset(r, 0, sizeof *r);
-    int fd = dial(u, err, errn);
-    if (fd < 0)
-        return -1;
-    size_t blen = body ? strlen(body) : 0;
-    char head[1024], clen[96] = "";
-    if (body)
-        snprintf(clen, sizeof clen,
-                 "Content-Type: application/json\r\nContent-Length: %zu\r\n", blen);
-    int hn = snprintf(head, sizeof head,
-                      "%s %s%s HTTP/1.1\r\nHost: %s\r\nAuthorization: Bearer %s\r\n"
-                      "User-Agent: linkage-job-run\r\nAccept: application/json\r\n"
-                      "Connection: close\r\n%s\r\n",
-                      method, u->base, path, u->hosthdr, token, clen);
-    if (hn < 0 || (size_t)hn >= sizeof head) {
-        close(fd);
-        snprintf(err, errn, "request line too long");
+    if (!(r->sink = open_memstream(&r->body, &r->len))) {
+        snprintf(err, errn, "out of memory");
         return -1;
     }
-    const char *parts[2] = {head, body};
-    size_t lens[2] = {(size_t)hn, blen};
-    for (int i = 0; i < 2; i++)
-        for (size_t off = 0; off < lens[i];) {
-            ssize_t w = send(fd, parts[i] + off, lens[i] - off, MSG_NOSIGNAL);
-            if (w < 0 && errno == EINTR)
-                continue;
-            if (w <= 0) {
-                snprintf(err, errn, "sending to %s: %s", u->hosthdr, strerror(errno));
-                close(fd);
-                return -1;
-            }
-            off += (size_t)w;
-        }
-    size_t cap = 65536, len = 0;
-    char *buf = malloc(cap);
-    for (;;) {
-        if (!buf) {
+    snprintf(url, sizeof url, "%s%s", u->base, path);
+    CURL *c = u->curl;
+    int post = strcmp(method, "POST") == 0;
+    curl_easy_setopt(c, CURLOPT_URL, url);
+    curl_easy_setopt(c, CURLOPT_HTTPHEADER, post ? u->post_headers : u->get_headers);
+    if (post) {
+        curl_easy_setopt(c, CURLOPT_POSTFIELDS, body ? body : "");
+        curl_easy_setopt(c, CURLOPT_POSTFIELDSIZE_LARGE,
+                         (curl_off_t)(body ? strlen(body) : 0));
+    } else {
+        curl_easy_setopt(c, CURLOPT_HTTPGET, 1L);
+    }
+    curl_easy_setopt(c, CURLOPT_WRITEDATA, r);
+    u->errbuf[0] = '\0';
+    CURLcode rc = curl_easy_perform(c);
+    int lost = fclose(r->sink) != 0; /* body and len are final now */
+    if (rc != CURLE_OK || lost) {
+        if (rc == CURLE_OK)
             snprintf(err, errn, "out of memory");
-            close(fd);
-            return -1;
-        }
-        if (cap - len < 4096) {
-            char *nb = cap < REPLY_CAP ? realloc(buf, cap * 2) : NULL;
-            if (!nb) {
-                free(buf);
-                snprintf(err, errn, "the answer is too large");
-                close(fd);
-                return -1;
-            }
-            buf = nb;
-            cap *= 2;
-        }
-        ssize_t got = recv(fd, buf + len, cap - len - 1, 0);
-        if (got < 0 && errno == EINTR)
-            continue;
-        if (got < 0) {
-            snprintf(err, errn, "reading from %s: %s", u->hosthdr, strerror(errno));
-            free(buf);
-            close(fd);
-            return -1;
-        }
-        if (got == 0)
-            break;
-        len += (size_t)got;
-    }
-    close(fd);
-    buf[len] = '\0';
-    char *sep = strstr(buf, "\r\n\r\n");
-    int status = 0;
-    if (!sep || sscanf(buf, "HTTP/1.%*d %d", &status) != 1 || status < 100) {
-        snprintf(err, errn, "%s did not answer HTTP", u->hosthdr);
-        free(buf);
+        else if (r->too_large)
+            snprintf(err, errn, "the answer from %s is too large", u->hosthdr);
+        else if (u->errbuf[0]) /* curl's own words name the host */
+            snprintf(err, errn, "%s", u->errbuf);
+        else
+            snprintf(err, errn, "%s: %s", u->hosthdr, curl_easy_strerror(rc));
+        free(r->body);
+        r->body = NULL;
         return -1;
     }
-    *sep = '\0';
-    char *payload = sep + 4, val[64];
-    size_t plen = len - (size_t)(payload - buf);
-    if (header(buf, "Transfer-Encoding", val, sizeof val) &&
-        strcasecmp(val, "chunked") == 0) {
-        if (unchunk(payload, plen, &plen) != 0) {
-            snprintf(err, errn, "a truncated answer from %s", u->hosthdr);
-            free(buf);
-            return -1;
-        }
-    } else if (header(buf, "Content-Length", val, sizeof val)) {
-        unsigned long long cl = strtoull(val, NULL, 10);
-        if (cl > plen) {
-            snprintf(err, errn, "a truncated answer from %s", u->hosthdr);
-            free(buf);
-            return -1;
-        }
-        plen = (size_t)cl;
-    }
-    memmove(buf, payload, plen);
-    buf[plen] = '\0';
-    r->status = status;
-    r->body = buf;
-    r->len = plen;
+    long status = 0;
+    curl_easy_getinfo(c, CURLINFO_RESPONSE_CODE, &status);
+    r->status = (int)status;
     return 0;
 }
 
 /* ---------------------------------------------------------------- the run */
 
 struct run {
-    struct url api;
-    const char *token;
+    struct api *api;
     long long job, lease;
     int retry_for;
     void *blob; /* the last checkpoint */
@@ -333,7 +221,7 @@ static int call(struct run *r, const char *method, const char *path, json_t *bod
     for (int attempt = 1;; attempt++) {
         struct reply rep;
         char err[256];
-        int rc = request(&r->api, method, path, r->token, text, &rep, err, sizeof err);
+        int rc = request(r->api, method, path, text, &rep, err, sizeof err);
         if (rc == 0 && rep.status < 500) {
             *status = rep.status;
             *out = json_loadb(rep.body, rep.len, 0, NULL);
@@ -342,7 +230,7 @@ static int call(struct run *r, const char *method, const char *path, json_t *bod
             return 0;
         }
         if (rc == 0) {
-            snprintf(err, sizeof err, "%s answered %d", r->api.hosthdr, rep.status);
+            snprintf(err, sizeof err, "%s answered %d", r->api->hosthdr, rep.status);
             free(rep.body);
         }
         if (time(NULL) - t0 >= r->retry_for) {
@@ -466,14 +354,16 @@ static int post_result(struct run *r, json_t *assembly, json_t *summary,
     return rc;
 }
 
+static int run(struct api *api, long job, long threads, int retry_for);
+
 static int run_job(int argc, char **argv)
 {
     const char *api = NULL, *token = NULL;
-    long job = 0, threads = 0, retry = 600;
+    long job_id = 0, threads = 0, retry = 600;
     struct lk_opt opts[] = {
         {"--api", "URL", LK_OPT_STRING, &api, .flags = LK_OPT_REQUIRED,
          .help = "the daemon's API as the compute nodes reach it"},
-        {"--job", "ID", LK_OPT_INT, &job, .lo = 1, .hi = 0x7fffffffffffffffL,
+        {"--job", "ID", LK_OPT_INT, &job_id, .lo = 1, .hi = 0x7fffffffffffffffL,
          .flags = LK_OPT_REQUIRED, .what = "a job id", .help = "the job"},
         {"--token", "T", LK_OPT_STRING, &token,
          .flags = LK_OPT_REQUIRED | LK_OPT_NONEMPTY, .env = "LINKAGE_JOB_TOKEN",
@@ -483,8 +373,8 @@ static int run_job(int argc, char **argv)
                  "does not depend on it"},
         {"--retry-for", "S", LK_OPT_INT, &retry, .lo = 0, .hi = 86400,
          .what = "seconds (0 to 86400)",
-         .help = "keep retrying an unreachable API (or a 5xx) for S seconds "
-                 "(default 600)"},
+         .help =
+             "keep retrying an unreachable API (or a 5xx) for S seconds (default 600)"},
         LK_OPT_END};
     int rc;
     if (cli_parse(cmd, opts, argc, argv, &rc))
@@ -493,10 +383,28 @@ static int run_job(int argc, char **argv)
         strspn(token, "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz"
                       "0123456789-_") != strlen(token))
         return cli_fail(cmd, "--token: not a job-run token");
-    struct run r = {.token = token, .job = job, .retry_for = (int)retry};
-    if (parse_url(api, &r.api) != 0)
-        return cli_fail(cmd, "--api: '%s' is not an http://host[:port][/prefix] URL",
-                        api);
+    if (curl_global_init(CURL_GLOBAL_DEFAULT) != CURLE_OK) {
+        fprintf(stderr, "linkage job-run: cannot start libcurl\n");
+        return CLI_INTERNAL;
+    }
+    struct api conn = {0};
+    if (parse_url(api, &conn) != 0) {
+        rc = cli_fail(cmd, "--api: '%s' is not an http://host[:port][/prefix] URL", api);
+    } else if (api_open(&conn, token) != 0) {
+        fprintf(stderr, "linkage job-run: out of memory\n");
+        rc = CLI_INTERNAL;
+    } else {
+        rc = run(&conn, job_id, threads, (int)retry);
+    }
+    api_close(&conn);
+    curl_global_cleanup();
+    return rc;
+}
+
+/* Job `job` through the API `api`, with `threads` (0: as Slurm gave). A CLI_* code. */
+static int run(struct api *api, long job, long threads, int retry_for)
+{
+    struct run r = {.api = api, .job = job, .retry_for = retry_for};
     if (!threads) {
         const char *c = getenv("SLURM_CPUS_PER_TASK");
         if (!c || lk_opts_long(c, 1, 1L << 20, &threads))
@@ -542,7 +450,7 @@ static int run_job(int argc, char **argv)
     long long from = (long long)json_integer_value(json_object_get(prog, "generation"));
     struct lk_assembly a;
     struct lk_error err;
-    rc = lk_io_assembly_from_json(doc, &a, &err);
+    int rc = lk_io_assembly_from_json(doc, &a, &err);
     json_decref(spec);
     if (rc != 0) {
         char msg[320];

@@ -184,6 +184,7 @@ expect robustness-bad-tol 2 "$L" robustness "$tmp/full.json" --tolerance 2xL &&
     grep -q "fraction of L" "$tmp/err" && ok robustness-bad-tol || bad robustness-bad-tol "$(cat "$tmp/err")"
 
 . tests/cli/output.sh
+. tests/cli/jobrun.sh
 
 echo "cli: $pass passed, $fail failed"
 [ "$fail" -eq 0 ]
