@@ -20,11 +20,13 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include "http/http.h"
 #include "jobs/job.h"
 #include "lk/io.h"
+#include "lk/opts.h"
 #include "store/store.h"
 
 struct config {
@@ -51,47 +53,8 @@ static const char usage[] =
     "\n"
     "The Linkage Studio design service: an HTTP/JSON API over SQLite.\n"
     "Each option can also be set by the environment variable shown; the flag wins.\n"
-    "\n"
-    "  --bind ADDR            address to listen on (LINKAGED_BIND, default 127.0.0.1)\n"
-    "  --port N               TCP port, 0 picks a free one (LINKAGED_PORT, default "
-    "8080)\n"
-    "  --db FILE              SQLite database, created with its directories\n"
-    "                         (LINKAGED_DB, default var/linkage.db)\n"
-    "  --web DIR              static files of the front end (LINKAGED_WEB, default web)\n"
-    "  --migrations DIR       schema migrations NNNN_name.sql\n"
-    "                         (LINKAGED_MIGRATIONS, default migrations)\n"
-    "  --workers N            optimization worker threads (LINKAGED_WORKERS,\n"
-    "                         default: the number of cores)\n"
-    "  --threads N            HTTP threads (LINKAGED_THREADS, default 4 per core, "
-    "4..16)\n"
-    "  --max-connections N    open connections in all (LINKAGED_MAX_CONNECTIONS, 512)\n"
-    "  --per-ip-connections N open connections per client address\n"
-    "                         (LINKAGED_PER_IP_CONNECTIONS, 64)\n"
-    "  --timeout S            idle connection timeout, seconds (LINKAGED_TIMEOUT, 30)\n"
-    "  --shutdown-grace S     time requests in flight get at shutdown, seconds\n"
-    "                         (LINKAGED_SHUTDOWN_GRACE, 10)\n"
-    "  --secure-cookie 0|1    mark the session cookie Secure; set 1 behind a TLS proxy\n"
-    "                         (LINKAGED_SECURE_COOKIE, default 0)\n"
-    "  --log-level L          error, warn, info or debug (LINKAGED_LOG_LEVEL, info)\n"
-    "  --executor E           where optimization jobs run: local (worker threads) or\n"
-    "                         slurm (one sbatch batch run per job; docs/DEPLOY.md)\n"
-    "                         (LINKAGED_EXECUTOR, default local)\n"
-    "  --slurm-partition P    partition of the batch runs (LINKAGED_SLURM_PARTITION,\n"
-    "                         default: the cluster's default partition)\n"
-    "  --slurm-api-url URL    how batch runs reach this daemon, http only\n"
-    "                         (LINKAGED_SLURM_API_URL, default http://BIND:PORT, the\n"
-    "                         host name for a wildcard BIND)\n"
-    "  --slurm-sbatch PATH    the sbatch program; squeue, scancel and scontrol are taken\n"
-    "                         from its directory (LINKAGED_SLURM_SBATCH, default sbatch)\n"
-    "  --slurm-linkage PATH   the linkage program on the compute nodes\n"
-    "                         (LINKAGED_SLURM_LINKAGE, default: the one next to linkaged)\n"
-    "  --slurm-cpus N         CPUs per batch run, its evaluation threads\n"
-    "                         (LINKAGED_SLURM_CPUS, default 1)\n"
-    "  --slurm-max-jobs N     batch runs in flight at most (LINKAGED_SLURM_MAX_JOBS, 64)\n"
-    "  --slurm-poll S         seconds between squeue calls (LINKAGED_SLURM_POLL, 15)\n"
-    "  --self-test            check built-in invariants (SHA-256, routes) and exit\n"
-    "  --help                 this text\n"
-    "\n"
+    "\n";
+static const char usage_tail[] =
     "On start it prints one line \"listening on http://ADDR:PORT\" to stdout; logs are\n"
     "JSON lines on stderr. SIGTERM or SIGINT stop it gracefully.\n";
 
@@ -103,41 +66,23 @@ static int fail(const char *fmt, const char *arg)
     return 2;
 }
 
-static int parse_long(const char *s, long lo, long hi, long *out)
-{
-    char *end;
-    errno = 0;
-    long v = strtol(s, &end, 10);
-    if (errno || end == s || *end || v < lo || v > hi)
-        return -1;
-    *out = v;
-    return 0;
-}
-
-struct option {
-    const char *flag, *env;
-    int is_num;
-    long lo, hi;
-    const char **str;
-    long *num;
-};
-
-/* Apply the value `v` of option `o` (named `src` in messages). 0, or 2 after a message.
+/*
+ * The database must be a regular file (through any symbolic link) or not exist yet:
+ * SQLite would refuse a device, a FIFO or a directory only after leaving a journal
+ * beside it. 0, or 2 after a message.
  */
-static int apply(const struct option *o, const char *v, const char *src)
+static int check_db_path(const char *path)
 {
-    if (!o->is_num) {
-        if (!*v)
-            return fail("%s: empty value", src);
-        *o->str = v;
-        return 0;
-    }
-    if (parse_long(v, o->lo, o->hi, o->num) != 0) {
-        fprintf(stderr, "linkaged: %s: '%s' is not a number between %ld and %ld\n", src,
-                v, o->lo, o->hi);
-        return 2;
-    }
-    return 0;
+    struct stat st;
+    if (stat(path, &st) != 0 || S_ISREG(st.st_mode))
+        return 0; /* a new file, or a path store_open() reports on */
+    const char *kind = S_ISDIR(st.st_mode)    ? "a directory"
+                       : S_ISCHR(st.st_mode)  ? "a character device"
+                       : S_ISBLK(st.st_mode)  ? "a block device"
+                       : S_ISFIFO(st.st_mode) ? "a FIFO"
+                                              : "not a regular file";
+    fprintf(stderr, "linkaged: --db %s: %s, not a database file\n", path, kind);
+    return 2;
 }
 
 static sem_t stop_sem;
@@ -297,73 +242,88 @@ int main(int argc, char **argv)
         .slurm_max_jobs = 64,
         .slurm_poll = 15,
     };
-    const struct option opts[] = {
-        {"--bind", "LINKAGED_BIND", 0, 0, 0, &cfg.bind, NULL},
-        {"--port", "LINKAGED_PORT", 1, 0, 65535, NULL, &cfg.port},
-        {"--db", "LINKAGED_DB", 0, 0, 0, &cfg.db, NULL},
-        {"--web", "LINKAGED_WEB", 0, 0, 0, &cfg.web, NULL},
-        {"--migrations", "LINKAGED_MIGRATIONS", 0, 0, 0, &cfg.migrations, NULL},
-        {"--workers", "LINKAGED_WORKERS", 1, 1, 256, NULL, &cfg.workers},
-        {"--threads", "LINKAGED_THREADS", 1, 1, 256, NULL, &cfg.threads},
-        {"--max-connections", "LINKAGED_MAX_CONNECTIONS", 1, 1, 100000, NULL,
-         &cfg.max_connections},
-        {"--per-ip-connections", "LINKAGED_PER_IP_CONNECTIONS", 1, 1, 100000, NULL,
-         &cfg.per_ip},
-        {"--timeout", "LINKAGED_TIMEOUT", 1, 1, 3600, NULL, &cfg.timeout},
-        {"--shutdown-grace", "LINKAGED_SHUTDOWN_GRACE", 1, 0, 3600, NULL, &cfg.grace},
-        {"--secure-cookie", "LINKAGED_SECURE_COOKIE", 1, 0, 1, NULL, &cfg.secure_cookie},
-        {"--log-level", "LINKAGED_LOG_LEVEL", 0, 0, 0, &log_level, NULL},
-        {"--executor", "LINKAGED_EXECUTOR", 0, 0, 0, &cfg.executor, NULL},
-        {"--slurm-partition", "LINKAGED_SLURM_PARTITION", 0, 0, 0, &cfg.slurm_partition,
-         NULL},
-        {"--slurm-api-url", "LINKAGED_SLURM_API_URL", 0, 0, 0, &cfg.slurm_api_url, NULL},
-        {"--slurm-sbatch", "LINKAGED_SLURM_SBATCH", 0, 0, 0, &cfg.slurm_sbatch, NULL},
-        {"--slurm-linkage", "LINKAGED_SLURM_LINKAGE", 0, 0, 0, &cfg.slurm_linkage, NULL},
-        {"--slurm-cpus", "LINKAGED_SLURM_CPUS", 1, 1, 1024, NULL, &cfg.slurm_cpus},
-        {"--slurm-max-jobs", "LINKAGED_SLURM_MAX_JOBS", 1, 1, 100000, NULL,
-         &cfg.slurm_max_jobs},
-        {"--slurm-poll", "LINKAGED_SLURM_POLL", 1, 1, 3600, NULL, &cfg.slurm_poll},
-    };
-    const int n_opts = (int)(sizeof opts / sizeof opts[0]);
-
-    for (int i = 0; i < n_opts; i++) {
-        const char *v = getenv(opts[i].env);
-        if (v && apply(&opts[i], v, opts[i].env) != 0)
-            return 2;
-    }
-    int want_self_test = 0;
-    for (int i = 1; i < argc; i++) {
-        const char *a = argv[i];
-        if (strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) {
-            fputs(usage, stdout);
-            return 0;
-        }
-        if (strcmp(a, "--self-test") == 0) {
-            want_self_test = 1;
-            continue;
-        }
-        int matched = 0;
-        for (int k = 0; k < n_opts && !matched; k++) {
-            size_t fl = strlen(opts[k].flag);
-            const char *v = NULL;
-            if (strcmp(a, opts[k].flag) == 0) {
-                if (i + 1 >= argc)
-                    return fail("%s needs a value", opts[k].flag);
-                v = argv[++i];
-            } else if (strncmp(a, opts[k].flag, fl) == 0 && a[fl] == '=') {
-                v = a + fl + 1;
-            } else {
-                continue;
-            }
-            matched = 1;
-            if (apply(&opts[k], v, opts[k].flag) != 0)
-                return 2;
-        }
-        if (!matched) {
-            fprintf(stderr, "linkaged: unknown option '%s' (see --help)\n", a);
-            return 2;
-        }
-    }
+    int want_self_test = 0, want_help = 0;
+    /* Flags and their variables (lk/opts.h): the variable first, the flag wins. */
+    struct lk_opt opts[] = {
+        {"--bind", "ADDR", LK_OPT_STRING, &cfg.bind, .flags = LK_OPT_NONEMPTY,
+         .env = "LINKAGED_BIND", .help = "address to listen on (default 127.0.0.1)"},
+        {"--port", "N", LK_OPT_INT, &cfg.port, .lo = 0, .hi = 65535,
+         .env = "LINKAGED_PORT", .help = "TCP port, 0 picks a free one (default 8080)"},
+        {"--db", "FILE", LK_OPT_STRING, &cfg.db, .flags = LK_OPT_NONEMPTY,
+         .env = "LINKAGED_DB",
+         .help =
+             "SQLite database, created with its directories (default var/linkage.db)"},
+        {"--web", "DIR", LK_OPT_STRING, &cfg.web, .flags = LK_OPT_NONEMPTY,
+         .env = "LINKAGED_WEB", .help = "static files of the front end (default web)"},
+        {"--migrations", "DIR", LK_OPT_STRING, &cfg.migrations, .flags = LK_OPT_NONEMPTY,
+         .env = "LINKAGED_MIGRATIONS",
+         .help = "schema migrations NNNN_name.sql (default migrations)"},
+        {"--workers", "N", LK_OPT_INT, &cfg.workers, .lo = 1, .hi = 256,
+         .env = "LINKAGED_WORKERS",
+         .help = "optimization worker threads (default: the number of cores)"},
+        {"--threads", "N", LK_OPT_INT, &cfg.threads, .lo = 1, .hi = 256,
+         .env = "LINKAGED_THREADS", .help = "HTTP threads (default 4 per core, 4..16)"},
+        {"--max-connections", "N", LK_OPT_INT, &cfg.max_connections, .lo = 1,
+         .hi = 100000, .env = "LINKAGED_MAX_CONNECTIONS",
+         .help = "open connections in all (default 512)"},
+        {"--per-ip-connections", "N", LK_OPT_INT, &cfg.per_ip, .lo = 1, .hi = 100000,
+         .env = "LINKAGED_PER_IP_CONNECTIONS",
+         .help = "open connections per client address (default 64)"},
+        {"--timeout", "S", LK_OPT_INT, &cfg.timeout, .lo = 1, .hi = 3600,
+         .env = "LINKAGED_TIMEOUT",
+         .help = "idle connection timeout, seconds (default 30)"},
+        {"--shutdown-grace", "S", LK_OPT_INT, &cfg.grace, .lo = 0, .hi = 3600,
+         .env = "LINKAGED_SHUTDOWN_GRACE",
+         .help = "time requests in flight get at shutdown, seconds (default 10)"},
+        {"--secure-cookie", "0|1", LK_OPT_INT, &cfg.secure_cookie, .lo = 0, .hi = 1,
+         .env = "LINKAGED_SECURE_COOKIE",
+         .help = "mark the session cookie Secure; set 1 behind a TLS proxy (default 0)"},
+        {"--log-level", "L", LK_OPT_STRING, &log_level, .flags = LK_OPT_NONEMPTY,
+         .env = "LINKAGED_LOG_LEVEL",
+         .help = "error, warn, info or debug (default info)"},
+        {"--executor", "E", LK_OPT_STRING, &cfg.executor, .flags = LK_OPT_NONEMPTY,
+         .env = "LINKAGED_EXECUTOR",
+         .help =
+             "where optimization jobs run: local (worker threads) or slurm (one sbatch "
+             "batch run per job; docs/DEPLOY.md) (default local)"},
+        {"--slurm-partition", "P", LK_OPT_STRING, &cfg.slurm_partition,
+         .flags = LK_OPT_NONEMPTY, .env = "LINKAGED_SLURM_PARTITION",
+         .help =
+             "partition of the batch runs (default: the cluster's default partition)"},
+        {"--slurm-api-url", "URL", LK_OPT_STRING, &cfg.slurm_api_url,
+         .flags = LK_OPT_NONEMPTY, .env = "LINKAGED_SLURM_API_URL",
+         .help = "how batch runs reach this daemon, http only (default http://BIND:PORT, "
+                 "the host name for a wildcard BIND)"},
+        {"--slurm-sbatch", "PATH", LK_OPT_STRING, &cfg.slurm_sbatch,
+         .flags = LK_OPT_NONEMPTY, .env = "LINKAGED_SLURM_SBATCH",
+         .help = "the sbatch program; squeue, scancel and scontrol are taken from its "
+                 "directory (default sbatch)"},
+        {"--slurm-linkage", "PATH", LK_OPT_STRING, &cfg.slurm_linkage,
+         .flags = LK_OPT_NONEMPTY, .env = "LINKAGED_SLURM_LINKAGE",
+         .help = "the linkage program on the compute nodes (default: the one next to "
+                 "linkaged)"},
+        {"--slurm-cpus", "N", LK_OPT_INT, &cfg.slurm_cpus, .lo = 1, .hi = 1024,
+         .env = "LINKAGED_SLURM_CPUS",
+         .help = "CPUs per batch run, its evaluation threads (default 1)"},
+        {"--slurm-max-jobs", "N", LK_OPT_INT, &cfg.slurm_max_jobs, .lo = 1, .hi = 100000,
+         .env = "LINKAGED_SLURM_MAX_JOBS",
+         .help = "batch runs in flight at most (default 64)"},
+        {"--slurm-poll", "S", LK_OPT_INT, &cfg.slurm_poll, .lo = 1, .hi = 3600,
+         .env = "LINKAGED_SLURM_POLL",
+         .help = "seconds between squeue calls (default 15)"},
+        {"--self-test", NULL, LK_OPT_FLAG, &want_self_test,
+         .help = "check built-in invariants (SHA-256, routes) and exit"},
+        {"--help", NULL, LK_OPT_FLAG, &want_help, .help = "this text"},
+        LK_OPT_END};
+    struct lk_opts spec = {
+        .prog = "linkaged", .usage = usage, .tail = usage_tail, .opts = opts};
+    int parsed = lk_opts_env(&spec);
+    if (parsed == LK_OPTS_OK)
+        parsed = lk_opts_parse(&spec, argc, argv);
+    if (parsed != LK_OPTS_OK)
+        return parsed == LK_OPTS_HELP ? 0 : 2;
+    if (!want_self_test && check_db_path(cfg.db) != 0)
+        return 2;
     cfg.log_level = http_log_parse_level(log_level);
     if (cfg.log_level < 0)
         return fail("--log-level: '%s' is not error, warn, info or debug", log_level);

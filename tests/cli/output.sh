@@ -155,3 +155,47 @@ if [ "$(id -u)" = 0 ] && command -v runuser >/dev/null; then
     else bad out-permission "exit $rc: $(head -c 300 "$W/se")"; fi
     rm -rf "$P"
 fi
+
+# ---- the daemon's own file: its SQLite database (--db)
+D="${L%/linkage}/linkaged"
+# start_daemon DB: start linkaged on a free port; sets $dpid, or returns 1 with its stderr.
+start_daemon() {
+    "$D" --port 0 --db "$1" --migrations migrations --web web --workers 1 --threads 2 \
+        --log-level error >"$W/dout" 2>"$W/derr" &
+    dpid=$!
+    for _ in $(seq 200); do
+        grep -q "^listening on" "$W/dout" && return 0
+        kill -0 $dpid 2>/dev/null || return 1
+        sleep 0.05
+    done
+    return 1
+}
+stop_daemon() { kill -TERM $dpid; wait $dpid; }
+
+mkdir -p "$W/db"
+ln -s data/real.db "$W/db/link.db"
+mkdir "$W/db/data"
+if start_daemon "$W/db/link.db" && stop_daemon && [ -L "$W/db/link.db" ] &&
+    [ -f "$W/db/data/real.db" ] && [ -s "$W/db/data/real.db" ]; then ok daemon-db-link
+else bad daemon-db-link "$(head -c 300 "$W/derr"); $(ls -l "$W/db" | tr '\n' ' ')"; fi
+chmod 640 "$W/db/data/real.db"
+if start_daemon "$W/db/link.db" && stop_daemon &&
+    [ "$(stat -c %a "$W/db/data/real.db")" = 640 ]; then ok daemon-db-mode
+else bad daemon-db-mode "mode $(stat -c %a "$W/db/data/real.db"): $(head -c 300 "$W/derr")"; fi
+mkfifo "$W/db/fifo"
+mkdir "$W/db/adir"
+nodes="fifo|a FIFO
+adir|a directory"
+if [ $is_root = 1 ]; then
+    mknod "$W/db/null" c 1 3
+    nodes="$nodes
+null|a character device"
+fi
+while IFS='|' read -r node kind; do
+    expect "daemon-db-$node" 2 "$D" --port 0 --db "$W/db/$node" --migrations migrations &&
+        grep -q -- "--db $W/db/$node: $kind, not a database file" "$tmp/err" &&
+        [ ! -e "$W/db/$node-journal" ] && [ ! -e "$W/db/$node-wal" ] &&
+        ok "daemon-db-$node" || bad "daemon-db-$node" "$(cat "$tmp/err"); $(ls "$W/db" | tr '\n' ' ')"
+done <<<"$nodes"
+[ -p "$W/db/fifo" ] && { [ $is_root = 0 ] || [ -c "$W/db/null" ]; } && ok daemon-db-nodes-kept ||
+    bad daemon-db-nodes-kept "$(ls -l "$W/db" | tr '\n' ' ')"
