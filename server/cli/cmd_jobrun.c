@@ -55,7 +55,8 @@ struct reply {
 static int parse_url(const char *s, struct api *u)
 {
     CURLU *h = curl_url();
-    char *scheme = NULL, *host = NULL, *port = NULL, *path = NULL, *x = NULL;
+    char *scheme = NULL, *host = NULL, *port = NULL, *path = NULL, *user = NULL;
+    char *query = NULL, *fragment = NULL;
     long p = 0;
     size_t auth = strcspn(s + 7, "/"); /* host[:port]; curl takes "host:" for port 80 */
     int ok = h && strncmp(s, "http://", 7) == 0 && auth > 0 && s[7 + auth - 1] != ':' &&
@@ -66,9 +67,9 @@ static int parse_url(const char *s, struct api *u)
              curl_url_get(h, CURLUPART_PORT, &port, CURLU_DEFAULT_PORT) == CURLUE_OK &&
              lk_opts_long(port, 1, 65535, &p) == 0 &&
              curl_url_get(h, CURLUPART_PATH, &path, 0) == CURLUE_OK &&
-             curl_url_get(h, CURLUPART_USER, &x, 0) == CURLUE_NO_USER &&
-             curl_url_get(h, CURLUPART_QUERY, &x, 0) == CURLUE_NO_QUERY &&
-             curl_url_get(h, CURLUPART_FRAGMENT, &x, 0) == CURLUE_NO_FRAGMENT;
+             curl_url_get(h, CURLUPART_USER, &user, 0) == CURLUE_NO_USER &&
+             curl_url_get(h, CURLUPART_QUERY, &query, 0) == CURLUE_NO_QUERY &&
+             curl_url_get(h, CURLUPART_FRAGMENT, &fragment, 0) == CURLUE_NO_FRAGMENT;
     if (ok) {
         size_t n = strlen(path);
         while (n > 0 && path[n - 1] == '/')
@@ -81,6 +82,9 @@ static int parse_url(const char *s, struct api *u)
     curl_free(host);
     curl_free(port);
     curl_free(path);
+    curl_free(user);
+    curl_free(query);
+    curl_free(fragment);
     curl_url_cleanup(h);
     return ok ? 0 : -1;
 }

@@ -174,6 +174,7 @@ TEST(opts_environment_then_flags)
     ASSERT_EQ(lk_opts_env(&spec), LK_OPTS_OK);
     ASSERT_STR_EQ(name, "from-env");
     setenv("LK_TEST_OPT_NAME", "", 1);
+    free(messages);
     size_t n;
     FILE *saved = stderr, *mem = open_memstream(&messages, &n);
     stderr = mem;
