@@ -69,14 +69,16 @@ static int fail(const char *fmt, const char *arg)
 /*
  * The database must be a regular file (through any symbolic link) or not exist yet:
  * SQLite would refuse a device, a FIFO or a directory only after leaving a journal
- * beside it. 0, or 2 after a message.
+ * beside it, and would take "-" for a file of that name. 0, or 2 after a message.
  */
 static int check_db_path(const char *path)
 {
     struct stat st;
-    if (stat(path, &st) != 0 || S_ISREG(st.st_mode))
+    int dash = strcmp(path, "-") == 0;
+    if (!dash && (stat(path, &st) != 0 || S_ISREG(st.st_mode)))
         return 0; /* a new file, or a path store_open() reports on */
-    const char *kind = S_ISDIR(st.st_mode)    ? "a directory"
+    const char *kind = dash                   ? "standard output"
+                       : S_ISDIR(st.st_mode)  ? "a directory"
                        : S_ISCHR(st.st_mode)  ? "a character device"
                        : S_ISBLK(st.st_mode)  ? "a block device"
                        : S_ISFIFO(st.st_mode) ? "a FIFO"

@@ -197,5 +197,8 @@ while IFS='|' read -r node kind; do
         [ ! -e "$W/db/$node-journal" ] && [ ! -e "$W/db/$node-wal" ] &&
         ok "daemon-db-$node" || bad "daemon-db-$node" "$(cat "$tmp/err"); $(ls "$W/db" | tr '\n' ' ')"
 done <<<"$nodes"
+expect daemon-db-dash 2 env -C "$W/db" "$(cd "$(dirname "$D")" && pwd)/linkaged" --port 0 --db - &&
+    grep -q -- "--db -: standard output, not a database file" "$tmp/err" && [ ! -e "$W/db/-" ] &&
+    ok daemon-db-dash || bad daemon-db-dash "$(cat "$tmp/err")"
 [ -p "$W/db/fifo" ] && { [ $is_root = 0 ] || [ -c "$W/db/null" ]; } && ok daemon-db-nodes-kept ||
     bad daemon-db-nodes-kept "$(ls -l "$W/db" | tr '\n' ' ')"
