@@ -7,14 +7,17 @@
  * system), which is synced and renamed over the target; an existing file keeps its mode
  * (and, where allowed, its owner). A symbolic link is followed first, so that the link
  * stays and its target gets the data. Anything else that can be opened for writing (a
- * character device such as /dev/null, a FIFO, a terminal, /proc/self/fd/N) is written
- * directly and left what it was; "-" and /dev/stdout are the standard output stream.
+ * character device such as /dev/null, a FIFO, a terminal) is written directly and left
+ * what it was; "-" and /dev/stdout are the standard output stream, and /dev/fd/N,
+ * /proc/self/fd/N (/dev/stderr) the open descriptor N, where it stands (a file a shell
+ * opened with >> is appended to, not rewritten from its start).
  */
 #include <errno.h>
 #include <fcntl.h>
 #include <limits.h>
 #include <stdatomic.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -50,6 +53,17 @@ static int write_fd(int fd, const char *data, size_t len)
 static int is_descriptor(const char *p)
 {
     return strncmp(p, "/proc/", 6) == 0 || strncmp(p, "/dev/fd/", 8) == 0;
+}
+
+/* The descriptor of this process that "/dev/fd/N" or "/proc/self/fd/N" names, or -1. */
+static int own_descriptor(const char *p)
+{
+    const char *n = strncmp(p, "/dev/fd/", 8) == 0          ? p + 8
+                    : strncmp(p, "/proc/self/fd/", 14) == 0 ? p + 14
+                                                            : NULL;
+    if (!n || !*n || strspn(n, "0123456789") != strlen(n) || strlen(n) > 9)
+        return -1;
+    return atoi(n);
 }
 
 /*
@@ -154,6 +168,12 @@ int lk_io_write_file(const char *path, const char *data, size_t len)
         return rc;
     if (strcmp(real, "/dev/stdout") == 0)
         return write_stream(stdout, data, len);
+    int fd = own_descriptor(real);
+    if (fd >= 0) { /* after what stdio holds for it */
+        fflush(stdout);
+        fflush(stderr);
+        return write_fd(fd, data, len);
+    }
     struct stat st;
     if (stat(real, &st) != 0) {
         if (errno != ENOENT || is_descriptor(real))

@@ -182,3 +182,28 @@ TEST(write_file_dash_is_standard_output)
     ASSERT_STR_EQ(buf, "dash dev");
     return 0;
 }
+
+TEST(write_file_descriptor_paths_write_where_the_descriptor_stands)
+{
+    /* A file opened for appending, as a shell's >> does: /dev/fd/N appends to it. */
+    ASSERT_EQ(setup(), 0);
+    FILE *f = fopen(at("log"), "w");
+    ASSERT(f != NULL);
+    fputs("first\n", f);
+    fclose(f);
+    int fd = open(at("log"), O_WRONLY | O_APPEND);
+    ASSERT(fd >= 0);
+    char path[64];
+    snprintf(path, sizeof path, "/dev/fd/%d", fd);
+    ASSERT_EQ(lk_io_write_file(path, "second\n", 7), 0);
+    snprintf(path, sizeof path, "/proc/self/fd/%d", fd);
+    ASSERT_EQ(lk_io_write_file(path, "third\n", 6), 0);
+    close(fd);
+    ASSERT_STR_EQ(contents("log"), "first\nsecond\nthird\n");
+    struct stat st;
+    ASSERT_EQ(lstat(at("log"), &st), 0);
+    ASSERT(S_ISREG(st.st_mode));
+    ASSERT_EQ(temporaries(), 0);
+    clean();
+    return 0;
+}
