@@ -83,5 +83,8 @@ char *lk_io_base64_encode(const void *data, size_t n);
 /* Decode padded base64 `s` (no whitespace) into *out (caller frees) of *n bytes. 0, -1
  * when malformed, or LK_ENOMEM. */
 int lk_io_base64_decode(const char *s, unsigned char **out, size_t *n);
+/* Base64url (RFC 4648 section 5, no padding) of `n` bytes into `out` (`outn` bytes, at
+ * least 4 * n / 3 + 2), NUL-terminated. Its length, or -1 when it does not fit. */
+int lk_io_base64url_encode(const void *data, size_t n, char *out, size_t outn);
 
 #endif

@@ -1,6 +1,6 @@
 /*
- * Tests of base64 (server/io/base64.c): RFC 4648's vectors, a binary round trip, and
- * malformed input refused.
+ * Tests of base64 (server/io/base64.c): RFC 4648's vectors in both alphabets, a binary
+ * round trip, and malformed input refused.
  */
 #include <stdlib.h>
 #include <string.h>
@@ -39,5 +39,33 @@ TEST(base64_rfc4648_vectors_and_round_trip)
         ASSERT_EQ(lk_io_base64_decode(bad[i], &d, &n), -1);
         ASSERT(d == NULL);
     }
+    return 0;
+}
+
+TEST(base64url_rfc4648_vectors_alphabet_and_room)
+{
+    /* RFC 4648 section 10's vectors, without the padding section 5 lets go. */
+    const char *plain[] = {"", "f", "fo", "foo", "foob", "fooba", "foobar"};
+    const char *coded[] = {"", "Zg", "Zm8", "Zm9v", "Zm9vYg", "Zm9vYmE", "Zm9vYmFy"};
+    char out[64];
+    for (int i = 0; i < 7; i++) {
+        ASSERT_EQ(lk_io_base64url_encode(plain[i], strlen(plain[i]), out, sizeof out),
+                  strlen(coded[i]));
+        ASSERT_STR_EQ(out, coded[i]);
+    }
+    /* Values 62 and 63: '-' and '_' where the standard alphabet has '+' and '/'. */
+    const unsigned char hi[] = {0xfb, 0xef, 0xff, 0xfb, 0xff};
+    ASSERT_EQ(lk_io_base64url_encode(hi, sizeof hi, out, sizeof out), 7);
+    ASSERT_STR_EQ(out, "--__-_8");
+    char *std = lk_io_base64_encode(hi, sizeof hi);
+    ASSERT_STR_EQ(std, "++//+/8=");
+    free(std);
+    /* 32 bytes (a token's secret) are 43 characters; one byte less room is refused. */
+    unsigned char raw[32] = {0};
+    ASSERT_EQ(lk_io_base64url_encode(raw, sizeof raw, out, 44), 43);
+    ASSERT_STR_EQ(out, "AAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAA");
+    ASSERT_EQ(lk_io_base64url_encode(raw, sizeof raw, out, 43), -1);
+    ASSERT_EQ(lk_io_base64url_encode("f", 1, out, 2), -1);
+    ASSERT_EQ(lk_io_base64url_encode("f", 1, out, 3), 2);
     return 0;
 }
