@@ -25,6 +25,7 @@
 #include "http/http.h"
 #include "jobs/job.h"
 #include "lk/io.h"
+#include "lk/log.h"
 #include "store/store.h"
 
 struct config {
@@ -147,11 +148,6 @@ static void on_signal(int sig)
 {
     last_signal = sig;
     sem_post(&stop_sem);
-}
-
-static void store_log_bridge(enum store_log_level level, const char *msg)
-{
-    http_log((int)level, "%s", msg);
 }
 
 /* ------------------------------------------------------------------------------------ */
@@ -364,7 +360,7 @@ int main(int argc, char **argv)
             return 2;
         }
     }
-    cfg.log_level = http_log_parse_level(log_level);
+    cfg.log_level = lk_log_parse_level(log_level);
     if (cfg.log_level < 0)
         return fail("--log-level: '%s' is not error, warn, info or debug", log_level);
     enum job_executor executor = JOB_EXECUTOR_LOCAL;
@@ -382,12 +378,11 @@ int main(int argc, char **argv)
     } else if (strcmp(cfg.executor, "local") != 0) {
         return fail("--executor: '%s' is not local or slurm", cfg.executor);
     }
-    http_log_set_level(cfg.log_level);
+    lk_log_set_level((enum lk_log_level)cfg.log_level);
     lk_io_track_json();
     json_object_seed(0);
     if (want_self_test)
         return self_test();
-    store_set_logger(store_log_bridge);
 
     char err[512];
     if (http_routes_check(err, sizeof err) != 0)
@@ -412,15 +407,15 @@ int main(int argc, char **argv)
 
     if (store_open(cfg.db, cfg.migrations, err, sizeof err) != 0)
         return fail("%s", err);
-    http_log(HTTP_LOG_INFO, "database %s at schema version %d", cfg.db,
-             store_schema_version());
+    lk_log(LK_LOG_INFO, "main", "database %s at schema version %d", cfg.db,
+           store_schema_version());
     if (http_auth_init(2, (int)cfg.secure_cookie) != 0) {
         store_close();
         return fail("%s", "cannot initialise password hashing");
     }
     if (http_static_init(cfg.web) != 0)
-        http_log(HTTP_LOG_WARN, "web directory %s not found: serving the API only",
-                 cfg.web);
+        lk_log(LK_LOG_WARN, "main", "web directory %s not found: serving the API only",
+               cfg.web);
 
     struct http_config hc = {
         .bind = cfg.bind,
@@ -474,11 +469,13 @@ int main(int argc, char **argv)
         printf("listening on http://%s:%d\n", cfg.bind, port);
     fflush(stdout);
     if (executor == JOB_EXECUTOR_SLURM)
-        http_log(HTTP_LOG_INFO, "listening on %s:%d with %ld HTTP threads; jobs run on Slurm",
-                 cfg.bind, port, cfg.threads);
+        lk_log(LK_LOG_INFO, "main",
+               "listening on %s:%d with %ld HTTP threads; jobs run on Slurm", cfg.bind,
+               port, cfg.threads);
     else
-        http_log(HTTP_LOG_INFO, "listening on %s:%d with %ld HTTP threads, %ld workers",
-                 cfg.bind, port, cfg.threads, cfg.workers);
+        lk_log(LK_LOG_INFO, "main",
+               "listening on %s:%d with %ld HTTP threads, %ld workers", cfg.bind, port,
+               cfg.threads, cfg.workers);
 
     pthread_sigmask(SIG_UNBLOCK, &sigs, NULL);
     int sig = 0;
@@ -487,19 +484,19 @@ int main(int argc, char **argv)
             continue; /* EINTR */
         sig = last_signal;
         if (sig == SIGHUP) {
-            http_log(HTTP_LOG_INFO, "SIGHUP ignored (nothing to reload)");
+            lk_log(LK_LOG_INFO, "main", "SIGHUP ignored (nothing to reload)");
             continue;
         }
         break;
     }
-    http_log(HTTP_LOG_INFO, "%s: stopping", sig == SIGINT ? "SIGINT" : "SIGTERM");
+    lk_log(LK_LOG_INFO, "main", "%s: stopping", sig == SIGINT ? "SIGINT" : "SIGTERM");
     http_server_stop(srv, (int)cfg.grace * 1000);
     job_pool_stop(pool);
     http_designs_release();
     http_static_release();
     http_auth_release();
     store_close();
-    http_log(HTTP_LOG_INFO, "stopped");
+    lk_log(LK_LOG_INFO, "main", "stopped");
     sem_destroy(&stop_sem);
     return 0;
 }

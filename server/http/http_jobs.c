@@ -24,6 +24,7 @@
 #include "http/handlers.h"
 #include "jobs/job.h"
 #include "lk/io.h"
+#include "lk/log.h"
 #include "lk/optimize.h"
 #include "store/store.h"
 
@@ -484,8 +485,8 @@ int http_h_job_result(struct http_request *rq)
                           (long long)lease, (long long)id);
     if (rc != STORE_OK)
         return http_internal(rq, "job result");
-    http_log(HTTP_LOG_INFO, "job %lld %s by its batch run (Slurm job %lld)", (long long)id,
-             asm_ ? "done" : "failed", (long long)slurm);
+    lk_log(LK_LOG_INFO, "http", "job %lld %s by its batch run (Slurm job %lld)",
+           (long long)id, asm_ ? "done" : "failed", (long long)slurm);
     job_wake();
     json_t *body = json_pack("{s:o, s:s, s:o}", "job", http_id_json(id), "state",
                              asm_ ? "done" : "failed", "result_step",

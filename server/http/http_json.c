@@ -12,6 +12,7 @@
 
 #include "http/http.h"
 #include "lk/io.h"
+#include "lk/log.h"
 #include "store/store.h"
 
 /* ------------------------------------------------------------------------------------ */
@@ -32,7 +33,7 @@ int http_json(struct http_request *rq, int status, json_t *body)
     clear_body(rq);
     rq->status = status;
     if (!body) {
-        http_log(HTTP_LOG_ERROR, "out of memory building a response");
+        lk_log(LK_LOG_ERROR, "http", "out of memory building a response");
         rq->status = 500;
         rq->resp_text =
             strdup("{\"error\":{\"code\":\"internal\",\"message\":\"out of memory\"}}");
@@ -143,15 +144,15 @@ int http_error_field(struct http_request *rq, int status, const char *code,
 int http_internal(struct http_request *rq, const char *what)
 {
     if (store_unwritable()) {
-        http_log(HTTP_LOG_ERROR, "%s %s: storage refuses writes (%s)", rq->method,
-                 rq->route_label, what);
+        lk_log(LK_LOG_ERROR, "http", "%s %s: storage refuses writes (%s)", rq->method,
+               rq->route_label, what);
         http_add_header(rq, "Retry-After", "60");
         return http_error(rq, 503, "storage_unavailable",
                           "the database cannot take changes right now (disk full or "
                           "read-only); nothing was changed, and reading still works");
     }
-    http_log(HTTP_LOG_ERROR, "%s %s: internal error (%s)", rq->method, rq->route_label,
-             what);
+    lk_log(LK_LOG_ERROR, "http", "%s %s: internal error (%s)", rq->method,
+           rq->route_label, what);
     return http_error(rq, 500, "internal", "internal error");
 }
 

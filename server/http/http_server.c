@@ -25,6 +25,7 @@
 
 #include "http/http.h"
 #include "lk/io.h"
+#include "lk/log.h"
 
 /* Bytes of an over-limit chunked body read and dropped before the connection is closed.
  */
@@ -313,8 +314,8 @@ static int dispatch(struct http_request *rq)
     int status = r->handler(rq);
     if (status != rq->status || (!rq->resp && !rq->resp_text && rq->resp_fd < 0 &&
                                  status != 204 && status != 304)) {
-        http_log(HTTP_LOG_ERROR, "%s %s: handler answered %d without a body", rq->method,
-                 r->pattern, status);
+        lk_log(LK_LOG_ERROR, "http", "%s %s: handler answered %d without a body",
+               rq->method, r->pattern, status);
         reset_response(rq);
         return http_internal(rq, "handler");
     }
@@ -527,7 +528,7 @@ static void mhd_log(void *cls, const char *fmt, va_list ap)
     size_t n = strlen(buf);
     while (n > 0 && (buf[n - 1] == '\n' || buf[n - 1] == '\r'))
         buf[--n] = '\0';
-    http_log(HTTP_LOG_WARN, "libmicrohttpd: %s", buf);
+    lk_log(LK_LOG_WARN, "http", "libmicrohttpd: %s", buf);
 }
 
 /* ------------------------------------------------------------------------------------ */
@@ -606,7 +607,7 @@ void http_server_stop(struct http_server *srv, int grace_ms)
     }
     int left = atomic_load(&srv->inflight);
     if (left > 0)
-        http_log(HTTP_LOG_WARN, "stopping with %d request(s) still in flight", left);
+        lk_log(LK_LOG_WARN, "http", "stopping with %d request(s) still in flight", left);
     MHD_stop_daemon(srv->daemon);
     free(srv);
 }

@@ -34,7 +34,6 @@
 #include <errno.h>
 #include <math.h>
 #include <signal.h>
-#include <stdarg.h>
 #include <stdatomic.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -48,6 +47,7 @@
 
 #include "jobs/job.h"
 #include "lk/io.h"
+#include "lk/log.h"
 #include "lk/optrun.h"
 #include "store/store.h"
 
@@ -78,22 +78,6 @@ struct job_pool {
 };
 
 static struct job_pool *active; /* the one pool of this process, for job_wake() */
-
-void job_log(const char *level, const char *fmt, ...)
-{
-    char msg[512];
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(msg, sizeof msg, fmt, ap);
-    va_end(ap);
-    json_t *o = json_pack("{s:I,s:s,s:s,s:s}", "ts", (json_int_t)time(NULL), "level", level,
-                          "component", "jobs", "msg", msg);
-    char *text = o ? json_dumps(o, JSON_COMPACT) : NULL;
-    if (text)
-        fprintf(stderr, "%s\n", text);
-    free(text);
-    json_decref(o);
-}
 
 /* ---------------------------------------------------------------- one run */
 
@@ -185,14 +169,14 @@ static void finish(struct job_run *r, const char *state, const char *error,
     int rc = store_job_finish(r->job, r->token, state, NULL, error, assembly,
                               assembly ? "[]" : NULL, summary, &step);
     if (rc == STORE_CONFLICT)
-        job_log("warn", "job %lld: lease lost before it could finish as %s",
-                (long long)r->job, state);
+        lk_log(LK_LOG_WARN, "jobs", "job %lld: lease lost before it could finish as %s",
+               (long long)r->job, state);
     else if (rc != STORE_OK)
-        job_log("error", "job %lld: could not record its end (%s)", (long long)r->job,
-                state);
+        lk_log(LK_LOG_ERROR, "jobs", "job %lld: could not record its end (%s)",
+               (long long)r->job, state);
     else
-        job_log("info", "job %lld %s%s%s", (long long)r->job, state, error ? ": " : "",
-                error ? error : "");
+        lk_log(LK_LOG_INFO, "jobs", "job %lld %s%s%s", (long long)r->job, state,
+               error ? ": " : "", error ? error : "");
 }
 
 static void work(uv_work_t *req)
@@ -235,7 +219,8 @@ static void work(uv_work_t *req)
         goto out;
     }
     if (r->lost) {
-        job_log("warn", "job %lld: lease lost; stopping without writing", (long long)r->job);
+        lk_log(LK_LOG_WARN, "jobs", "job %lld: lease lost; stopping without writing",
+               (long long)r->job);
     } else if (r->cancel) {
         finish(r, "cancelled", NULL, NULL, NULL);
     } else if (r->pause) {
@@ -361,7 +346,8 @@ static void schedule(struct job_pool *p)
             return;
         }
         p->running++;
-        job_log("info", "job %lld started (lease %lld)", (long long)job, (long long)token);
+        lk_log(LK_LOG_INFO, "jobs", "job %lld started (lease %lld)", (long long)job,
+               (long long)token);
     }
 }
 
@@ -429,8 +415,9 @@ static void reclaim_dead_leases(const char *host)
         sqlite3_bind_int64(st, 1, ids[i]);
         sqlite3_step(st);
         sqlite3_finalize(st);
-        job_log("info", "job %lld: its process is gone; resuming from its checkpoint",
-                (long long)ids[i]);
+        lk_log(LK_LOG_INFO, "jobs",
+               "job %lld: its process is gone; resuming from its checkpoint",
+               (long long)ids[i]);
     }
 }
 

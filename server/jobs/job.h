@@ -5,8 +5,8 @@
  * (jobs/slurm.h). The design (threads, leases, checkpoints) is described at the top of
  * job.c.
  *
- * Thread-safety: job_pool_start/stop from the main thread only; job_pool_wake, job_wake
- * and job_log from any.
+ * Thread-safety: job_pool_start/stop from the main thread only; job_pool_wake and
+ * job_wake from any.
  */
 #ifndef LK_JOB_H
 #define LK_JOB_H
@@ -51,8 +51,5 @@ void job_wake(void);
 /* Stop: no new jobs, running ones checkpoint and release their lease (batch runs go on,
  * for the next daemon to adopt). Frees `pool`. */
 void job_pool_stop(struct job_pool *pool);
-
-/* A JSON log line {"ts","level","component":"jobs","msg"} on stderr; any thread. */
-void job_log(const char *level, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
 
 #endif

@@ -54,8 +54,8 @@
 
 #include <jansson.h>
 
-#include "jobs/job.h"
 #include "jobs/slurm.h"
+#include "lk/log.h"
 #include "store/store.h"
 
 extern char **environ;
@@ -270,8 +270,8 @@ static int poll_squeue(struct slurm_exec *s)
     char *out, err[512];
     int rc = run(argv, NULL, &out, err, sizeof err, 30);
     if (rc != 0) {
-        job_log("error", "squeue failed (%d): %s; no batch run is judged dead this round",
-                rc, err);
+        lk_log(LK_LOG_ERROR, "slurm",
+               "squeue failed (%d): %s; no batch run is judged dead this round", rc, err);
         free(out);
         return -1;
     }
@@ -347,7 +347,7 @@ static void scancel(const struct slurm_exec *s, int64_t id)
     int rc = run(argv, NULL, &out, err, sizeof err, 30);
     free(out);
     if (rc != 0)
-        job_log("warn", "scancel %s failed (%d): %s", num, rc, err);
+        lk_log(LK_LOG_WARN, "slurm", "scancel %s failed (%d): %s", num, rc, err);
 }
 
 /* ---------------------------------------------------------------- submission */
@@ -457,7 +457,8 @@ static int submit(struct slurm_exec *s, int64_t job, int64_t token)
     char secret[64];
     uint8_t hash[32];
     if (new_token(secret) != 0) {
-        job_log("error", "job %lld: no random bytes for its token", (long long)job);
+        lk_log(LK_LOG_ERROR, "slurm", "job %lld: no random bytes for its token",
+               (long long)job);
         store_job_finish(job, token, "queued", NULL, NULL, NULL, NULL, NULL, NULL);
         return -1;
     }
@@ -476,8 +477,8 @@ static int submit(struct slurm_exec *s, int64_t job, int64_t token)
     long long id = out ? strtoll(out, &end, 10) : 0;
     free(script);
     if (st != 0 || id <= 0 || (*end && *end != ';' && *end != '\n')) {
-        job_log("error", "job %lld: sbatch failed (%d): %s%s%.80s", (long long)job, st,
-                err, out && *out ? "; it said: " : "", out ? out : "");
+        lk_log(LK_LOG_ERROR, "slurm", "job %lld: sbatch failed (%d): %s%s%.80s",
+               (long long)job, st, err, out && *out ? "; it said: " : "", out ? out : "");
         free(out);
         store_job_finish(job, token, "queued", NULL, NULL, NULL, NULL, NULL, NULL);
         return -1;
@@ -488,8 +489,8 @@ static int submit(struct slurm_exec *s, int64_t job, int64_t token)
         scancel(s, id);
         return 0;
     }
-    job_log("info", "job %lld submitted to Slurm as job %lld (lease %lld)",
-            (long long)job, id, (long long)token);
+    lk_log(LK_LOG_INFO, "slurm", "job %lld submitted to Slurm as job %lld (lease %lld)",
+           (long long)job, id, (long long)token);
     return 0;
 }
 
@@ -543,16 +544,16 @@ static void died(struct slurm_exec *s, const struct tracked *t, int64_t now)
         int rc = store_job_finish(j->id, j->lease_token, "failed", NULL, msg, NULL, NULL,
                                   NULL, NULL);
         if (rc == STORE_OK)
-            job_log("error", "job %lld failed: %s", (long long)j->id, msg);
+            lk_log(LK_LOG_ERROR, "slurm", "job %lld failed: %s", (long long)j->id, msg);
         return;
     }
     int64_t token;
     if (store_job_relaunch(j->id, j->lease_token, now, s->lease_s, &token) != STORE_OK)
         return; /* finished or taken meanwhile */
-    job_log("warn",
-            "job %lld: Slurm job %lld ended without a result (%s); resubmitting from its "
-            "checkpoint (generation %lld)",
-            (long long)j->id, (long long)j->slurm_job, why, t->generation);
+    lk_log(LK_LOG_WARN, "slurm",
+           "job %lld: Slurm job %lld ended without a result (%s); resubmitting from its "
+           "checkpoint (generation %lld)",
+           (long long)j->id, (long long)j->slurm_job, why, t->generation);
     submit(s, j->id, token);
 }
 
@@ -572,8 +573,9 @@ void slurm_exec_tick(struct slurm_exec *s, int stopping)
         if (!live_state(s, j->slurm_job))
             continue; /* died while nobody watched: the picker takes it again */
         if (store_job_adopt(j->id, j->lease_token, s->owner, now, s->lease_s) == STORE_OK)
-            job_log("info", "job %lld: adopted its Slurm job %lld (lease %lld)",
-                    (long long)j->id, (long long)j->slurm_job, (long long)j->lease_token);
+            lk_log(LK_LOG_INFO, "slurm",
+                   "job %lld: adopted its Slurm job %lld (lease %lld)", (long long)j->id,
+                   (long long)j->slurm_job, (long long)j->lease_token);
     }
     /* Ours, read after squeue: a run squeue misses whose job still runs has died. */
     store_job_slurm_list(s->owner, now, keep, &mine);
@@ -585,8 +587,8 @@ void slurm_exec_tick(struct slurm_exec *s, int stopping)
             scancel(s, j->slurm_job);
             if (store_job_finish(j->id, j->lease_token, state, NULL, NULL, NULL, NULL,
                                  NULL, NULL) == STORE_OK)
-                job_log("info", "job %lld %s (Slurm job %lld cancelled)",
-                        (long long)j->id, state, (long long)j->slurm_job);
+                lk_log(LK_LOG_INFO, "slurm", "job %lld %s (Slurm job %lld cancelled)",
+                       (long long)j->id, state, (long long)j->slurm_job);
             continue;
         }
         const char *st = s->polled ? live_state(s, j->slurm_job) : NULL;
@@ -663,11 +665,11 @@ struct slurm_exec *slurm_exec_new(const struct slurm_config *cfg, const char *ow
     else
         snprintf(s->user, sizeof s->user, "%lu", (unsigned long)getuid());
     s->lease_s = lease_s;
-    job_log("info",
-            "Slurm executor: %s, partition %s, %d CPUs per run, at most %d runs, squeue "
-            "every %d s; batch runs reach the API at %s and run %s",
-            s->sbatch, s->partition[0] ? s->partition : "(default)", s->cfg.cpus,
-            s->cfg.max_jobs, s->cfg.poll_s, s->api_url, s->linkage);
+    lk_log(LK_LOG_INFO, "slurm",
+           "Slurm executor: %s, partition %s, %d CPUs per run, at most %d runs, squeue "
+           "every %d s; batch runs reach the API at %s and run %s",
+           s->sbatch, s->partition[0] ? s->partition : "(default)", s->cfg.cpus,
+           s->cfg.max_jobs, s->cfg.poll_s, s->api_url, s->linkage);
     return s;
 }
 

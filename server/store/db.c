@@ -15,7 +15,6 @@
 #include <limits.h>
 #include <pthread.h>
 #include <sqlite3.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -36,39 +35,16 @@ static int ckpt_stop;
 static int ckpt_running;
 
 /* ------------------------------------------------------------------------------------ */
-/* Logging                                                                              */
+/* Errors                                                                               */
 /* ------------------------------------------------------------------------------------ */
-
-static void default_logger(enum store_log_level level, const char *msg)
-{
-    (void)level;
-    fprintf(stderr, "store: %s\n", msg);
-}
-
-static void (*logger)(enum store_log_level, const char *) = default_logger;
-
-void store_set_logger(void (*fn)(enum store_log_level level, const char *msg))
-{
-    logger = fn ? fn : default_logger;
-}
-
-void store__log(enum store_log_level level, const char *fmt, ...)
-{
-    char buf[512];
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(buf, sizeof buf, fmt, ap);
-    va_end(ap);
-    logger(level, buf);
-}
 
 /* Whether this thread's last store failure was the storage refusing writes. */
 static _Thread_local int last_unwritable;
 
 int store__fail(sqlite3 *db, int rc, const char *what)
 {
-    store__log(STORE_LOG_ERROR, "%s: %s (%d)", what,
-               db ? sqlite3_errmsg(db) : "no database", rc);
+    lk_log(LK_LOG_ERROR, "store", "%s: %s (%d)", what,
+           db ? sqlite3_errmsg(db) : "no database", rc);
     int primary = rc & 0xff;
     last_unwritable = primary == SQLITE_FULL || primary == SQLITE_READONLY ||
                       primary == SQLITE_IOERR || primary == SQLITE_CANTOPEN;
@@ -99,7 +75,7 @@ static int exec(sqlite3 *db, const char *sql)
     char *msg = NULL;
     int rc = sqlite3_exec(db, sql, NULL, NULL, &msg);
     if (rc != SQLITE_OK) {
-        store__log(STORE_LOG_ERROR, "%s: %s", sql, msg ? msg : sqlite3_errstr(rc));
+        lk_log(LK_LOG_ERROR, "store", "%s: %s", sql, msg ? msg : sqlite3_errstr(rc));
         sqlite3_free(msg);
     }
     return rc;
@@ -113,8 +89,8 @@ static sqlite3 *open_conn(int autocheckpoint)
         db_path, &db, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_NOMUTEX,
         NULL);
     if (rc != SQLITE_OK) {
-        store__log(STORE_LOG_ERROR, "cannot open the database: %s",
-                   db ? sqlite3_errmsg(db) : sqlite3_errstr(rc));
+        lk_log(LK_LOG_ERROR, "store", "cannot open the database: %s",
+               db ? sqlite3_errmsg(db) : sqlite3_errstr(rc));
         sqlite3_close(db);
         return NULL;
     }
@@ -154,7 +130,7 @@ static void close_conn(void *p)
         rollback_st = NULL;
     }
     if (db && sqlite3_close(db) != SQLITE_OK)
-        store__log(STORE_LOG_WARN, "closing a connection: %s", sqlite3_errmsg(db));
+        lk_log(LK_LOG_WARN, "store", "closing a connection: %s", sqlite3_errmsg(db));
 }
 
 sqlite3 *store_db(void)
@@ -166,7 +142,7 @@ sqlite3 *store_db(void)
         return db;
     db = open_conn(0);
     if (db && sqlite3_prepare_v2(db, "ROLLBACK", -1, &rollback_st, NULL) != SQLITE_OK) {
-        store__log(STORE_LOG_ERROR, "preparing ROLLBACK: %s", sqlite3_errmsg(db));
+        lk_log(LK_LOG_ERROR, "store", "preparing ROLLBACK: %s", sqlite3_errmsg(db));
         sqlite3_close(db);
         return NULL;
     }
@@ -418,7 +394,7 @@ int store_migrate(sqlite3 *db, const char *dir, char *err, size_t errn)
             goto sqlfail;
         sqlite3_finalize(st);
         st = NULL;
-        store__log(STORE_LOG_INFO, "applied migration %s", list[i].name);
+        lk_log(LK_LOG_INFO, "store", "applied migration %s", list[i].name);
         applied++;
     }
     /* The schema must hold together after the upgrade. */
@@ -434,7 +410,7 @@ int store_migrate(sqlite3 *db, const char *dir, char *err, size_t errn)
     if (sqlite3_exec(db, "COMMIT", NULL, NULL, NULL) != SQLITE_OK)
         goto sqlfail;
     if (applied == 0)
-        store__log(STORE_LOG_DEBUG, "schema is up to date");
+        lk_log(LK_LOG_DEBUG, "store", "schema is up to date");
     rc = 0;
     goto out;
 
@@ -484,7 +460,7 @@ static void *checkpoint_main(void *arg)
         int rc =
             sqlite3_wal_checkpoint_v2(db, NULL, SQLITE_CHECKPOINT_PASSIVE, &log, &done);
         if (rc != SQLITE_OK && rc != SQLITE_BUSY)
-            store__log(STORE_LOG_WARN, "checkpoint: %s", sqlite3_errmsg(db));
+            lk_log(LK_LOG_WARN, "store", "checkpoint: %s", sqlite3_errmsg(db));
         pthread_mutex_lock(&ckpt_lock);
     }
     pthread_mutex_unlock(&ckpt_lock);
@@ -590,7 +566,7 @@ void store_close(void)
         int rc =
             sqlite3_wal_checkpoint_v2(db, NULL, SQLITE_CHECKPOINT_TRUNCATE, NULL, NULL);
         if (rc != SQLITE_OK)
-            store__log(STORE_LOG_WARN, "final checkpoint: %s", sqlite3_errmsg(db));
+            lk_log(LK_LOG_WARN, "store", "final checkpoint: %s", sqlite3_errmsg(db));
         close_conn(db);
         pthread_setspecific(conn_key, NULL);
     }

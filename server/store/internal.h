@@ -7,11 +7,8 @@
 #include <sqlite3.h>
 #include <stdint.h>
 
+#include "lk/log.h"
 #include "store/store.h"
-
-/* Log a formatted line through the store's logger. */
-void store__log(enum store_log_level level, const char *fmt, ...)
-    __attribute__((format(printf, 2, 3)));
 
 /* Log SQLite's message for `rc` on `db` with `what`; returns STORE_ERROR. */
 int store__fail(sqlite3 *db, int rc, const char *what);

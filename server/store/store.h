@@ -10,7 +10,8 @@
  *
  * Errors: functions return STORE_OK, a positive outcome code (STORE_NOTFOUND,
  * STORE_CONFLICT...) or STORE_ERROR for a database failure, which has been logged with
- * its SQLite message (never returned to clients).
+ * its SQLite message through the common logger (lk/log.h, component "store"; never
+ * returned to clients).
  *
  * Thread-safety: every function is safe from any thread after store_open().
  */
@@ -29,11 +30,6 @@ enum store_status {
     STORE_FORBIDDEN = 3,
     STORE_ERROR = -1,
 };
-
-enum store_log_level { STORE_LOG_ERROR, STORE_LOG_WARN, STORE_LOG_INFO, STORE_LOG_DEBUG };
-
-/* Where the store's log lines go (default: stderr); `msg` is one line without '\n'. */
-void store_set_logger(void (*fn)(enum store_log_level level, const char *msg));
 
 /* ------------------------------------------------------------------------------------ */
 /* Database                                                                             */

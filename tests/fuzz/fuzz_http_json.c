@@ -18,6 +18,7 @@
 #include "http/handlers.h"
 #include "http/http.h"
 #include "lk/io.h"
+#include "lk/log.h"
 #include "store/store.h"
 
 static const char *const codes[] = {
@@ -28,7 +29,7 @@ int LLVMFuzzerInitialize(int *argc, char ***argv)
 {
     (void)argc;
     (void)argv;
-    http_log_set_level(HTTP_LOG_ERROR);
+    lk_log_set_level(LK_LOG_ERROR);
     return 0;
 }
 
