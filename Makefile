@@ -12,7 +12,7 @@ WARN    += -Werror
 endif
 LDLIBS_CORE := -lklu -llapacke -lopenblas -lm
 LDLIBS_IO   := -ljansson
-LDLIBS_D    := -lmicrohttpd -lsqlite3 -luv -largon2
+LDLIBS_D    := -lmicrohttpd -lsqlite3 -luv -largon2 -lnettle
 LDFLAGS ?=
 LDFLAGS += -pthread
 

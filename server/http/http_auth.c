@@ -138,27 +138,6 @@ void http_auth_release(void)
 /* Tokens                                                                               */
 /* ------------------------------------------------------------------------------------ */
 
-static const char b64url[] =
-    "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789-_";
-
-/* "<prefix><43 chars of base64url of 32 random bytes>" into `out` (>= 48 bytes). */
-static int new_secret(const char *prefix, char *out, size_t n)
-{
-    uint8_t raw[33];
-    if (store_random(raw, 32) != 0)
-        return -1;
-    raw[32] = 0;
-    size_t k = (size_t)snprintf(out, n, "%s", prefix);
-    for (int i = 0; i < 33 && k + 4 < n; i += 3) {
-        uint32_t v = (uint32_t)raw[i] << 16 | (uint32_t)raw[i + 1] << 8 | raw[i + 2];
-        int chars = i == 30 ? 3 : 4; /* 32 bytes = 10 groups of 3 + 2 bytes: 43 chars */
-        for (int j = 0; j < chars; j++)
-            out[k++] = b64url[(v >> (18 - 6 * j)) & 63];
-    }
-    out[k] = '\0';
-    return 0;
-}
-
 static json_t *user_json(const struct store_user *u)
 {
     return json_pack("{s:o, s:s, s:s, s:o}", "id", http_id_json(u->id), "email", u->email,
@@ -326,9 +305,8 @@ int http_h_session_create(struct http_request *rq)
     uint8_t h[32];
     struct store_token t;
     int64_t now = now_s();
-    if (new_secret("lks_", secret, sizeof secret) != 0)
+    if (store_secret("lks_", secret, sizeof secret, h) != 0)
         return http_internal(rq, "random");
-    store_sha256(secret, strlen(secret), h);
     if (store_token_create(u.id, STORE_TOKEN_SESSION, "session", h, now,
                            now + SESSION_MAX, SESSION_IDLE, &t) != STORE_OK)
         return http_internal(rq, "session create");
@@ -383,9 +361,8 @@ int http_h_token_create(struct http_request *rq)
     uint8_t h[32];
     struct store_token t;
     int64_t now = now_s();
-    if (new_secret("lkt_", secret, sizeof secret) != 0)
+    if (store_secret("lkt_", secret, sizeof secret, h) != 0)
         return http_internal(rq, "random");
-    store_sha256(secret, strlen(secret), h);
     if (store_token_create(rq->user_id, STORE_TOKEN_API, name, h, now, now + days * 86400,
                            API_IDLE, &t) != STORE_OK)
         return http_internal(rq, "token create");

@@ -352,26 +352,6 @@ static void scancel(const struct slurm_exec *s, int64_t id)
 
 /* ---------------------------------------------------------------- submission */
 
-static const char b64url[] =
-    "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789-_";
-
-/* "lkj_" and 43 characters of base64url of 256 random bits into `out` (>= 48 bytes). */
-static int new_token(char *out)
-{
-    uint8_t raw[33];
-    if (store_random(raw, 32) != 0)
-        return -1;
-    raw[32] = 0;
-    size_t k = (size_t)sprintf(out, "lkj_");
-    for (int i = 0; i < 33; i += 3) {
-        uint32_t v = (uint32_t)raw[i] << 16 | (uint32_t)raw[i + 1] << 8 | raw[i + 2];
-        for (int j = 0; j < (i == 30 ? 3 : 4); j++)
-            out[k++] = b64url[(v >> (18 - 6 * j)) & 63];
-    }
-    out[k] = '\0';
-    return 0;
-}
-
 /* Append `s` to `buf` (size `n`, at `*k`) quoted for sh: '...' with ' as '\''. */
 static void sh_quote(char *buf, size_t n, size_t *k, const char *s)
 {
@@ -456,13 +436,12 @@ static int submit(struct slurm_exec *s, int64_t job, int64_t token)
 {
     char secret[64];
     uint8_t hash[32];
-    if (new_token(secret) != 0) {
+    if (store_secret("lkj_", secret, sizeof secret, hash) != 0) {
         lk_log(LK_LOG_ERROR, "slurm", "job %lld: no random bytes for its token",
                (long long)job);
         store_job_finish(job, token, "queued", NULL, NULL, NULL, NULL, NULL, NULL);
         return -1;
     }
-    store_sha256(secret, strlen(secret), hash);
     int rc = store_job_runner_set(job, token, hash);
     if (rc != STORE_OK) {
         if (rc != STORE_CONFLICT)

@@ -66,8 +66,15 @@ int store_migrate(struct sqlite3 *db, const char *dir, char *err, size_t errn);
 /* Job statistics for /metrics: queued and running counts (0 when unknown). */
 void store_job_counts(int64_t *queued, int64_t *running);
 
-/* SHA-256 (sha256.c). */
+/* SHA-256 of `len` bytes (secret.c, with nettle). */
 void store_sha256(const void *data, size_t len, uint8_t out[32]);
+
+/*
+ * A new secret: `prefix` and the base64url of 256 random bits (43 characters) into
+ * `out` (`n` bytes, at least strlen(prefix) + 44), and its SHA-256, which is what the
+ * store keeps, into `hash`. 0, or -1 when no random bytes came or it does not fit.
+ */
+int store_secret(const char *prefix, char *out, size_t n, uint8_t hash[32]);
 
 /* `n` bytes from getrandom(). 0 or -1. */
 int store_random(void *buf, size_t n);

@@ -12,12 +12,12 @@ CFLAGS   := -g -O1 -std=c11 -D_DEFAULT_SOURCE -D_GNU_SOURCE -Iinclude -Iserver -
             -fno-sanitize-recover=all -Wall -Wextra -Wno-unused-parameter -I$(BUILD)/gen \
             -fsanitize-coverage-ignorelist=tests/fuzz/coverage-ignore.txt
 LDFLAGS  := -fsanitize=fuzzer,$(FUZZ_SAN) -pthread
-LIBS_CORE := -ljansson -lklu -llapacke -lopenblas -lm
+LIBS_CORE := -ljansson -lklu -llapacke -lopenblas -lm -lnettle
 
 CORE_SRC := $(wildcard server/core/*.c) $(wildcard server/io/*.c)
 HTTP_SRC := $(addprefix server/http/,http_server.c http_routes.c http_json.c http_log.c \
               http_auth.c http_service.c http_metrics.c http_rate.c http_static.c) \
-            server/store/sha256.c
+            server/store/secret.c
 KIT_SRC  := $(addprefix tests/fuzz/,fake_mhd.c fake_backend.c stub_handlers.c)
 HAVE_BVH := $(and $(wildcard include/lk/bvh.h),$(wildcard server/io/bvh.c))
 
