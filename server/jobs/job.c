@@ -42,7 +42,6 @@
 #include <unistd.h>
 
 #include <jansson.h>
-#include <sqlite3.h>
 #include <uv.h>
 
 #include "jobs/job.h"
@@ -381,44 +380,18 @@ static void close_cb(uv_handle_t *h)
     (void)h;
 }
 
-/*
- * Leases of processes on this host that no longer exist (kill -9, a crash) expire now,
- * so their jobs resume without waiting out the lease.
- */
-static void reclaim_dead_leases(const char *host)
+/* Whether lease `owner` ("host:pid:random") is of a process of `host` that is gone
+ * (kill -9, a crash): its job then resumes without waiting out the lease. */
+static int owner_gone(void *host, int64_t job, const char *owner)
 {
-    sqlite3 *db = store_db();
-    sqlite3_stmt *st = NULL;
-    if (!db || sqlite3_prepare_v2(db,
-                                  "SELECT id, lease_owner FROM jobs WHERE state = 'running'"
-                                  " AND lease_owner IS NOT NULL",
-                                  -1, &st, NULL) != SQLITE_OK)
-        return;
-    int64_t ids[256];
-    int n = 0;
-    while (sqlite3_step(st) == SQLITE_ROW && n < 256) {
-        const char *owner = (const char *)sqlite3_column_text(st, 1);
-        char h[64];
-        long pid = 0;
-        if (!owner || sscanf(owner, "%63[^:]:%ld:", h, &pid) != 2 || strcmp(h, host) != 0)
-            continue;
-        if (pid > 0 && kill((pid_t)pid, 0) != 0 && errno == ESRCH)
-            ids[n++] = sqlite3_column_int64(st, 0);
-    }
-    sqlite3_finalize(st);
-    for (int i = 0; i < n; i++) {
-        if (sqlite3_prepare_v2(db,
-                               "UPDATE jobs SET lease_expires = 0, lease_owner = NULL WHERE"
-                               " id = ? AND state = 'running'",
-                               -1, &st, NULL) != SQLITE_OK)
-            return;
-        sqlite3_bind_int64(st, 1, ids[i]);
-        sqlite3_step(st);
-        sqlite3_finalize(st);
-        lk_log(LK_LOG_INFO, "jobs",
-               "job %lld: its process is gone; resuming from its checkpoint",
-               (long long)ids[i]);
-    }
+    char h[64];
+    long pid = 0;
+    if (sscanf(owner, "%63[^:]:%ld:", h, &pid) != 2 || strcmp(h, host) != 0 || pid <= 0 ||
+        kill((pid_t)pid, 0) == 0 || errno != ESRCH)
+        return 0;
+    lk_log(LK_LOG_INFO, "jobs",
+           "job %lld: its process is gone; resuming from its checkpoint", (long long)job);
+    return 1;
 }
 
 struct job_pool *job_pool_start(const struct job_config *cfg)
@@ -440,7 +413,7 @@ struct job_pool *job_pool_start(const struct job_config *cfg)
     unsigned rnd = 0;
     store_random(&rnd, sizeof rnd);
     snprintf(p->owner, sizeof p->owner, "%s:%ld:%08x", host, (long)getpid(), rnd);
-    reclaim_dead_leases(host);
+    store_job_reclaim(owner_gone, host);
     if (p->cfg.executor == JOB_EXECUTOR_SLURM &&
         !(p->slurm = slurm_exec_new(&p->cfg.slurm, p->owner, LEASE_S)))
         goto fail;

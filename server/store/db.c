@@ -18,9 +18,9 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/random.h>
 #include <sys/stat.h>
 #include <time.h>
+#include <unistd.h>
 
 #include "store/internal.h"
 
@@ -49,14 +49,6 @@ int store__fail(sqlite3 *db, int rc, const char *what)
     last_unwritable = primary == SQLITE_FULL || primary == SQLITE_READONLY ||
                       primary == SQLITE_IOERR || primary == SQLITE_CANTOPEN;
     return STORE_ERROR;
-}
-
-int store__step_one(sqlite3 *db, sqlite3_stmt *st, const char *what)
-{
-    int s = sqlite3_step(st);
-    if (s == SQLITE_ROW)
-        return STORE_OK;
-    return s == SQLITE_DONE ? STORE_NOTFOUND : store__fail(db, s, what);
 }
 
 int store_unwritable(void)
@@ -154,37 +146,34 @@ sqlite3 *store_db(void)
 }
 
 /* ------------------------------------------------------------------------------------ */
-/* Statements                                                                           */
+/* Transactions                                                                         */
 /* ------------------------------------------------------------------------------------ */
 
-int store__prepare(sqlite3 *db, const char *sql, sqlite3_stmt **st)
+int store__begin(void)
 {
-    int rc = sqlite3_prepare_v2(db, sql, -1, st, NULL);
-    if (rc != SQLITE_OK)
-        return store__fail(db, rc, "prepare");
-    return STORE_OK;
-}
-
-int store__begin(sqlite3 *db)
-{
+    sqlite3 *db = store_db();
+    if (!db)
+        return STORE_ERROR;
     int rc = sqlite3_exec(db, "BEGIN IMMEDIATE", NULL, NULL, NULL);
     return rc == SQLITE_OK ? STORE_OK : store__fail(db, rc, "begin");
 }
 
-int store__commit(sqlite3 *db)
+int store__commit(int rc)
 {
-    int rc = sqlite3_exec(db, "COMMIT", NULL, NULL, NULL);
-    if (rc != SQLITE_OK) {
-        store__fail(db, rc, "commit");
-        store__rollback(db);
-        return STORE_ERROR;
+    sqlite3 *db = store_db();
+    if (rc == STORE_OK && db) {
+        int s = sqlite3_exec(db, "COMMIT", NULL, NULL, NULL);
+        if (s == SQLITE_OK)
+            return STORE_OK;
+        rc = store__fail(db, s, "commit");
     }
-    return STORE_OK;
+    store__rollback(db);
+    return rc;
 }
 
 void store__rollback(sqlite3 *db)
 {
-    if (sqlite3_get_autocommit(db))
+    if (!db || sqlite3_get_autocommit(db))
         return;
     if (rollback_st && sqlite3_db_handle(rollback_st) == db) {
         sqlite3_step(rollback_st);
@@ -192,18 +181,6 @@ void store__rollback(sqlite3 *db)
     }
     if (!sqlite3_get_autocommit(db))
         sqlite3_exec(db, "ROLLBACK", NULL, NULL, NULL);
-}
-
-char *store__dup_column(sqlite3_stmt *st, int col)
-{
-    const unsigned char *t = sqlite3_column_text(st, col);
-    return strdup(t ? (const char *)t : "");
-}
-
-void store__copy_column(sqlite3_stmt *st, int col, char *dst, size_t n)
-{
-    const unsigned char *t = sqlite3_column_text(st, col);
-    snprintf(dst, n, "%s", t ? (const char *)t : "");
 }
 
 int64_t store__now(void)
@@ -273,13 +250,26 @@ static char *slurp(const char *path)
     return NULL;
 }
 
-int store_migrate(sqlite3 *db, const char *dir, char *err, size_t errn)
+/* Whether version `v` is among the `n` migrations of `list`. */
+static int listed(const struct migration *list, int n, int64_t v)
+{
+    for (int i = 0; i < n; i++)
+        if (list[i].version == v)
+            return 1;
+    return 0;
+}
+
+int store_migrate(const char *dir, char *err, size_t errn)
 {
     struct migration *list = NULL;
     int n = 0, cap = 0, rc = -1;
-    sqlite3_stmt *st = NULL;
     char *sql = NULL;
+    sqlite3 *db = store_db();
 
+    if (!db) {
+        snprintf(err, errn, "cannot open the database");
+        return -1;
+    }
     DIR *d = opendir(dir);
     if (!d) {
         snprintf(err, errn, "cannot read migrations directory %s: %s", dir,
@@ -327,43 +317,35 @@ int store_migrate(sqlite3 *db, const char *dir, char *err, size_t errn)
     }
 
     /* Every recorded version must exist in the directory. */
-    if (sqlite3_prepare_v2(db,
-                           "SELECT version, name FROM schema_migrations ORDER BY version",
-                           -1, &st, NULL) != SQLITE_OK)
+    struct store_stmt q;
+    int64_t v = 0;
+    char name[256];
+    int missing = 0;
+    store__query(&q, "migrations",
+                 "SELECT version, name FROM schema_migrations"
+                 " ORDER BY version",
+                 "");
+    while (!missing && store__next(&q, "is", &v, name, sizeof name))
+        missing = !listed(list, n, v);
+    if (store__end(&q) != STORE_OK)
         goto sqlfail;
-    int step;
-    while ((step = sqlite3_step(st)) == SQLITE_ROW) {
-        int v = sqlite3_column_int(st, 0);
-        int found = 0;
-        for (int i = 0; i < n; i++)
-            if (list[i].version == v)
-                found = 1;
-        if (!found) {
-            snprintf(
-                err, errn,
-                "the database has migration %04d (%s), which %s does not have: it is "
-                "newer than this program",
-                v, (const char *)sqlite3_column_text(st, 1), dir);
-            goto rollback;
-        }
+    if (missing) {
+        snprintf(err, errn,
+                 "the database has migration %04d (%s), which %s does not have: it is "
+                 "newer than this program",
+                 (int)v, name, dir);
+        goto rollback;
     }
-    if (step != SQLITE_DONE)
-        goto sqlfail;
-    sqlite3_finalize(st);
-    st = NULL;
 
     int applied = 0;
     for (int i = 0; i < n; i++) {
-        if (sqlite3_prepare_v2(db, "SELECT 1 FROM schema_migrations WHERE version = ?",
-                               -1, &st, NULL) != SQLITE_OK)
-            goto sqlfail;
-        sqlite3_bind_int(st, 1, list[i].version);
-        step = sqlite3_step(st);
-        sqlite3_finalize(st);
-        st = NULL;
-        if (step == SQLITE_ROW)
+        int64_t version = list[i].version;
+        int st =
+            store__get("migrations", "SELECT 1 FROM schema_migrations WHERE version = ?",
+                       "i", version, "");
+        if (st == STORE_OK)
             continue;
-        if (step != SQLITE_DONE)
+        if (st != STORE_NOTFOUND)
             goto sqlfail;
 
         char path[PATH_MAX];
@@ -382,32 +364,23 @@ int store_migrate(sqlite3 *db, const char *dir, char *err, size_t errn)
         }
         free(sql);
         sql = NULL;
-        if (sqlite3_prepare_v2(db,
-                               "INSERT INTO schema_migrations (version, name, applied_at)"
-                               " VALUES (?, ?, ?)",
-                               -1, &st, NULL) != SQLITE_OK)
+        if (store__exec(STORE_OK, "migrations",
+                        "INSERT INTO schema_migrations (version, name, applied_at)"
+                        " VALUES (?, ?, ?)",
+                        "iti", version, list[i].name, store__now()) != STORE_OK)
             goto sqlfail;
-        sqlite3_bind_int(st, 1, list[i].version);
-        sqlite3_bind_text(st, 2, list[i].name, -1, SQLITE_STATIC);
-        sqlite3_bind_int64(st, 3, store__now());
-        if (sqlite3_step(st) != SQLITE_DONE)
-            goto sqlfail;
-        sqlite3_finalize(st);
-        st = NULL;
         lk_log(LK_LOG_INFO, "store", "applied migration %s", list[i].name);
         applied++;
     }
     /* The schema must hold together after the upgrade. */
-    if (sqlite3_prepare_v2(db, "PRAGMA foreign_key_check", -1, &st, NULL) != SQLITE_OK)
-        goto sqlfail;
-    if (sqlite3_step(st) == SQLITE_ROW) {
-        snprintf(err, errn, "foreign key check failed after migrating (table %s)",
-                 (const char *)sqlite3_column_text(st, 0));
+    char table[128];
+    int fk = store__get("migrations", "PRAGMA foreign_key_check", "", "s", table,
+                        sizeof table);
+    if (fk == STORE_OK) {
+        snprintf(err, errn, "foreign key check failed after migrating (table %s)", table);
         goto rollback;
     }
-    sqlite3_finalize(st);
-    st = NULL;
-    if (sqlite3_exec(db, "COMMIT", NULL, NULL, NULL) != SQLITE_OK)
+    if (fk != STORE_NOTFOUND || sqlite3_exec(db, "COMMIT", NULL, NULL, NULL) != SQLITE_OK)
         goto sqlfail;
     if (applied == 0)
         lk_log(LK_LOG_DEBUG, "store", "schema is up to date");
@@ -417,11 +390,8 @@ int store_migrate(sqlite3 *db, const char *dir, char *err, size_t errn)
 sqlfail:
     snprintf(err, errn, "migrating: %s", sqlite3_errmsg(db));
 rollback:
-    sqlite3_finalize(st);
-    st = NULL;
     sqlite3_exec(db, "ROLLBACK", NULL, NULL, NULL);
 out:
-    sqlite3_finalize(st);
     free(sql);
     free(list);
     return rc;
@@ -429,14 +399,9 @@ out:
 
 int store_schema_version(void)
 {
-    sqlite3 *db = store_db();
-    sqlite3_stmt *st = NULL;
     int v = -1;
-    if (!db || store__prepare(db, "SELECT max(version) FROM schema_migrations", &st) != 0)
-        return -1;
-    if (sqlite3_step(st) == SQLITE_ROW && sqlite3_column_type(st, 0) != SQLITE_NULL)
-        v = sqlite3_column_int(st, 0);
-    sqlite3_finalize(st);
+    store__get("schema version",
+               "SELECT coalesce(max(version), -1) FROM schema_migrations", "", "d", &v);
     return v;
 }
 
@@ -524,7 +489,7 @@ int store_open(const char *path, const char *migrations_dir, char *err, size_t e
         snprintf(err, errn, "cannot open the database %s", path);
         goto fail;
     }
-    if (store_migrate(db, migrations_dir, err, errn) != 0)
+    if (store_migrate(migrations_dir, err, errn) != 0)
         goto fail;
 
     sqlite3 *cdb = open_conn(0);
@@ -580,33 +545,5 @@ void store_close(void)
 
 int store_random(void *buf, size_t n)
 {
-    unsigned char *p = buf;
-    while (n > 0) {
-        ssize_t got = getrandom(p, n, 0);
-        if (got < 0) {
-            if (errno == EINTR)
-                continue;
-            return -1;
-        }
-        p += got;
-        n -= (size_t)got;
-    }
-    return 0;
-}
-
-void store_job_counts(int64_t *queued, int64_t *running)
-{
-    *queued = *running = 0;
-    sqlite3 *db = store_db();
-    sqlite3_stmt *st = NULL;
-    if (!db || store__prepare(db,
-                              "SELECT count(*) FILTER (WHERE state = 'queued'),"
-                              " count(*) FILTER (WHERE state = 'running') FROM jobs",
-                              &st) != STORE_OK)
-        return;
-    if (sqlite3_step(st) == SQLITE_ROW) {
-        *queued = sqlite3_column_int64(st, 0);
-        *running = sqlite3_column_int64(st, 1);
-    }
-    sqlite3_finalize(st);
+    return n <= 256 && getentropy(buf, n) == 0 ? 0 : -1;
 }

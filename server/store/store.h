@@ -21,8 +21,6 @@
 #include <stddef.h>
 #include <stdint.h>
 
-struct sqlite3;
-
 enum store_status {
     STORE_OK = 0,
     STORE_NOTFOUND = 1, /* no such row, or the caller may not see it */
@@ -45,9 +43,6 @@ int store_open(const char *path, const char *migrations_dir, char *err, size_t e
 /* Stop the checkpoint thread, run a final TRUNCATE checkpoint and close. */
 void store_close(void);
 
-/* The calling thread's connection (opened on first use), or NULL on failure. */
-struct sqlite3 *store_db(void);
-
 /* Whether the calling thread's last STORE_ERROR came from storage that refuses writes
  * (disk full, read-only, I/O error); reading it clears it. */
 int store_unwritable(void);
@@ -56,12 +51,13 @@ int store_unwritable(void);
 int store_schema_version(void);
 
 /*
- * Apply migrations: the files NNNN_name.sql (or NNNN-name.sql) of `dir`, in order of
- * NNNN, those not yet recorded in schema_migrations, in one transaction. A database
- * that records a version the directory lacks is refused (it is newer than this build).
- * Returns 0 or -1 with `err` set.
+ * Apply migrations to the calling thread's connection: the files NNNN_name.sql (or
+ * NNNN-name.sql) of `dir`, in order of NNNN, those not yet recorded in
+ * schema_migrations, in one transaction. A database that records a version the
+ * directory lacks is refused (it is newer than this build). Returns 0 or -1 with `err`
+ * set.
  */
-int store_migrate(struct sqlite3 *db, const char *dir, char *err, size_t errn);
+int store_migrate(const char *dir, char *err, size_t errn);
 
 /* Job statistics for /metrics: queued and running counts (0 when unknown). */
 void store_job_counts(int64_t *queued, int64_t *running);
@@ -76,7 +72,7 @@ void store_sha256(const void *data, size_t len, uint8_t out[32]);
  */
 int store_secret(const char *prefix, char *out, size_t n, uint8_t hash[32]);
 
-/* `n` bytes from getrandom(). 0 or -1. */
+/* `n` bytes (at most 256) from the kernel's random source (getentropy). 0 or -1. */
 int store_random(void *buf, size_t n);
 
 /* ------------------------------------------------------------------------------------ */
@@ -342,6 +338,14 @@ int store_job_finish(int64_t job, int64_t token, const char *state, const char *
  * which stay 'running' with an expired lease and no owner, so that the next daemon adopts
  * the run (store_job_adopt) instead of starting it again. */
 int store_job_release_leases(const char *owner);
+
+/*
+ * Expire now the leases of running jobs whose owner has died: `gone(ctx, job, owner)` is
+ * asked for each running job's lease owner and says whether it is gone (a process of
+ * this host that no longer exists), so that its job resumes without waiting out the
+ * lease.
+ */
+int store_job_reclaim(int (*gone)(void *ctx, int64_t job, const char *owner), void *ctx);
 
 /* ------------------------------------------------------------------------------------ */
 /* The Slurm executor's side (server/jobs/slurm.c, and the job-run routes)              */
