@@ -24,6 +24,7 @@
 
 #include "http/http.h"
 #include "jobs/job.h"
+#include "jobs/slurm.h"
 #include "lk/io.h"
 #include "lk/log.h"
 #include "store/store.h"
@@ -363,10 +364,10 @@ int main(int argc, char **argv)
     cfg.log_level = lk_log_parse_level(log_level);
     if (cfg.log_level < 0)
         return fail("--log-level: '%s' is not error, warn, info or debug", log_level);
-    enum job_executor executor = JOB_EXECUTOR_LOCAL;
+    int on_slurm = 0;
     char linkage[PATH_MAX] = "";
     if (strcmp(cfg.executor, "slurm") == 0) {
-        executor = JOB_EXECUTOR_SLURM;
+        on_slurm = 1;
         if (!want_self_test && !find_program(cfg.slurm_sbatch))
             return fail("--executor slurm: cannot find the sbatch program '%s' (set "
                         "--slurm-sbatch)",
@@ -445,18 +446,16 @@ int main(int argc, char **argv)
                                                                  : "http://%s:%d",
                  cfg.bind, port);
     }
-    struct job_config jc = {
-        .workers = (int)cfg.workers,
-        .executor = executor,
-        .slurm = {.partition = cfg.slurm_partition,
-                  .api_url = api_url,
-                  .sbatch = cfg.slurm_sbatch,
-                  .linkage = cfg.slurm_linkage,
-                  .cpus = (int)cfg.slurm_cpus,
-                  .max_jobs = (int)cfg.slurm_max_jobs,
-                  .poll_s = (int)cfg.slurm_poll},
-    };
-    struct job_pool *pool = job_pool_start(&jc);
+    struct slurm_config sc = {.partition = cfg.slurm_partition,
+                              .api_url = api_url,
+                              .sbatch = cfg.slurm_sbatch,
+                              .linkage = cfg.slurm_linkage,
+                              .cpus = (int)cfg.slurm_cpus,
+                              .max_jobs = (int)cfg.slurm_max_jobs,
+                              .poll_s = (int)cfg.slurm_poll};
+    struct job_executor *ex =
+        on_slurm ? slurm_exec_new(&sc) : job_local_new((int)cfg.workers);
+    struct job_pool *pool = ex ? job_pool_start(ex) : NULL;
     if (!pool) {
         http_server_stop(srv, 0);
         http_auth_release();
@@ -468,7 +467,7 @@ int main(int argc, char **argv)
     else
         printf("listening on http://%s:%d\n", cfg.bind, port);
     fflush(stdout);
-    if (executor == JOB_EXECUTOR_SLURM)
+    if (on_slurm)
         lk_log(LK_LOG_INFO, "main",
                "listening on %s:%d with %ld HTTP threads; jobs run on Slurm", cfg.bind,
                port, cfg.threads);

@@ -1,9 +1,9 @@
 /*
- * The job pool: worker threads that run queued optimization jobs (CMA-ES on a design
- * step) and record their progress, checkpoints and results in the jobs table, or, with
- * the Slurm executor, batch runs on a cluster that do the same through the API
- * (jobs/slurm.h). The design (threads, leases, checkpoints) is described at the top of
- * job.c.
+ * The job table: a loop that picks queued optimization jobs, takes their leases and
+ * hands them to an executor, which runs them (jobs/executor.h): the local one in the
+ * daemon's worker threads (job_local_new), or the Slurm one as batch runs on a cluster
+ * that do the same through the API (jobs/slurm.h). The design (threads, leases) is
+ * described at the top of job.c.
  *
  * Thread-safety: job_pool_start/stop from the main thread only; job_pool_wake and
  * job_wake from any.
@@ -13,35 +13,28 @@
 
 #include <jansson.h>
 
-#include "jobs/slurm.h"
-
 /* Seconds a lease lasts without a progress write (or, for a batch run, an extension). */
 #define JOB_LEASE_S 120
 
 struct job_pool;
+struct job_executor;
 
-enum job_executor {
-    JOB_EXECUTOR_LOCAL = 0, /* CMA-ES in the pool's worker threads */
-    JOB_EXECUTOR_SLURM,     /* sbatch per job (jobs/slurm.h) */
-};
+/* The local executor: jobs run in `workers` threads of the daemon (local.c). NULL when
+ * out of memory. */
+struct job_executor *job_local_new(int workers);
 
-struct job_config {
-    int workers; /* worker threads (local executor) */
-    enum job_executor executor;
-    struct slurm_config slurm; /* for JOB_EXECUTOR_SLURM; its strings are copied */
-};
-
-/* Start the pool: jobs left by a dead process are resumed. NULL on failure. */
-struct job_pool *job_pool_start(const struct job_config *cfg);
+/* Start the table with executor `ex` (taken over, freed by job_pool_stop(), or here on
+ * failure): jobs left by a dead process are resumed. NULL on failure. */
+struct job_pool *job_pool_start(struct job_executor *ex);
 
 /* Ask the pool to look for runnable jobs; safe from any thread. */
 void job_pool_wake(struct job_pool *pool);
 
 /*
- * Progress JSON text for the jobs table: `progress` (borrowed) plus a "history" of
- * [generation, evaluations, best, marker_rms, sigma_min_min] points carried over from
- * the `previous` progress text (may be NULL) with this one appended, thinned to at most
- * a few hundred points. Caller frees; NULL when out of memory.
+ * Progress JSON text for the jobs table (optimize.c): `progress` (borrowed) plus a
+ * "history" of [generation, evaluations, best, marker_rms, sigma_min_min] points
+ * carried over from the `previous` progress text (may be NULL) with this one appended,
+ * thinned to at most a few hundred points. Caller frees; NULL when out of memory.
  */
 char *job_progress_text(const json_t *progress, const char *previous);
 
@@ -49,7 +42,7 @@ char *job_progress_text(const json_t *progress, const char *previous);
 void job_wake(void);
 
 /* Stop: no new jobs, running ones checkpoint and release their lease (batch runs go on,
- * for the next daemon to adopt). Frees `pool`. */
+ * for the next daemon to adopt). Frees `pool` and its executor. */
 void job_pool_stop(struct job_pool *pool);
 
 #endif

@@ -1,13 +1,15 @@
 /*
- * The Slurm executor: leased jobs run as sbatch batch runs of `linkage job-run` on a
- * cluster instead of in the daemon's worker threads.
+ * The Slurm executor (jobs/executor.h): the jobs the table leases run as sbatch batch
+ * runs of `linkage job-run` on a cluster instead of in the daemon's worker threads.
+ * Each round of the table is this executor's poll (adopt, cancel, extend, resubmit)
+ * and then a submit for each job the table picks while there is room.
  *
  * DESIGN
  *  - State lives in the jobs table, not here. A job with a batch run is 'running' under
  *    the daemon's lease like a local one, with its Slurm job id, the last state squeue
  *    reported and the SHA-256 of the batch run's job-run token (migration 0006). Every
  *    round re-reads it, so a restarted daemon knows exactly what the old one knew.
- *  - Submission. For a job it leases, the daemon makes a token of 256 random bits
+ *  - Submission. For a job the table leases, the daemon makes a token of 256 random bits
  *    ("lkj_..."), stores its SHA-256 fenced by the lease token, and pipes a generated
  *    batch script to sbatch (no file, no shared filesystem): `linkage job-run --api URL
  *    --job ID`, the token T in the environment rather than on the command line, which
@@ -36,7 +38,8 @@
  *    token (store_job_release_leases); the next daemon adopts a run squeue still lists
  *    and resubmits one that died meanwhile.
  *  - Slurm's commands run with posix_spawn, with a default signal mask and dispositions,
- *    a timeout, and their output captured; a round runs on one pool thread at a time.
+ *    a timeout, and their output captured; the table runs a round on one pool thread
+ *    at a time (the ops block), and this executor logs as component "slurm".
  */
 #include <errno.h>
 #include <fcntl.h>
@@ -54,6 +57,7 @@
 
 #include <jansson.h>
 
+#include "jobs/executor.h"
 #include "jobs/slurm.h"
 #include "lk/log.h"
 #include "store/store.h"
@@ -70,12 +74,15 @@ struct live {
 };
 
 struct slurm_exec {
+    struct job_executor base;
+    struct job_env env; /* the table's lease owner and lease length */
     struct slurm_config cfg;
-    char *partition, *api_url, *sbatch, *linkage;
+    const char *partition, *api_url, *sbatch, *linkage; /* copies of cfg's, in... */
+    char *strings;                                      /* ...this one block */
     char squeue[PATH_MAX], scancel[PATH_MAX], scontrol[PATH_MAX];
-    char owner[128], user[64];
-    int lease_s;
+    char user[64];
     int64_t next_poll, next_submit;
+    size_t active; /* batch runs in flight, counted by the last poll and submit */
     /* The last squeue: live jobs of our user, sorted by id. */
     struct live *live;
     size_t n_live, cap_live;
@@ -527,7 +534,8 @@ static void died(struct slurm_exec *s, const struct tracked *t, int64_t now)
         return;
     }
     int64_t token;
-    if (store_job_relaunch(j->id, j->lease_token, now, s->lease_s, &token) != STORE_OK)
+    if (store_job_relaunch(j->id, j->lease_token, now, s->env.lease_s, &token) !=
+        STORE_OK)
         return; /* finished or taken meanwhile */
     lk_log(LK_LOG_WARN, "slurm",
            "job %lld: Slurm job %lld ended without a result (%s); resubmitting from its "
@@ -536,8 +544,15 @@ static void died(struct slurm_exec *s, const struct tracked *t, int64_t now)
     submit(s, j->id, token);
 }
 
-void slurm_exec_tick(struct slurm_exec *s, int stopping)
+/*
+ * The executor's poll: adopt batch runs left by a daemon that stopped, honour cancel and
+ * pause requests with scancel, keep the leases of live runs and resubmit the runs
+ * squeue no longer knows. Nonzero when nothing may be submitted now.
+ */
+static int slurm_poll(struct job_executor *base, int stopping)
 {
+    (void)stopping; /* runs in flight are watched all the same */
+    struct slurm_exec *s = (struct slurm_exec *)base;
     int64_t now = (int64_t)time(NULL);
     struct rows orphans = {0}, mine = {0};
     s->polled = 0;
@@ -551,14 +566,15 @@ void slurm_exec_tick(struct slurm_exec *s, int stopping)
         const struct store_job *j = &orphans.v[i].j;
         if (!live_state(s, j->slurm_job))
             continue; /* died while nobody watched: the picker takes it again */
-        if (store_job_adopt(j->id, j->lease_token, s->owner, now, s->lease_s) == STORE_OK)
+        if (store_job_adopt(j->id, j->lease_token, s->env.owner, now, s->env.lease_s) ==
+            STORE_OK)
             lk_log(LK_LOG_INFO, "slurm",
                    "job %lld: adopted its Slurm job %lld (lease %lld)", (long long)j->id,
                    (long long)j->slurm_job, (long long)j->lease_token);
     }
     /* Ours, read after squeue: a run squeue misses whose job still runs has died. */
-    store_job_slurm_list(s->owner, now, keep, &mine);
-    size_t active = 0;
+    store_job_slurm_list(s->env.owner, now, keep, &mine);
+    s->active = 0;
     for (size_t i = 0; i < mine.n; i++) {
         const struct store_job *j = &mine.v[i].j;
         if (j->cancel_requested || j->pause_requested) {
@@ -573,31 +589,52 @@ void slurm_exec_tick(struct slurm_exec *s, int stopping)
         const char *st = s->polled ? live_state(s, j->slurm_job) : NULL;
         if (s->polled && !st) {
             died(s, &mine.v[i], now);
-            active++;
+            s->active++;
             continue;
         }
         int changed = st && strcmp(st, j->slurm_state) != 0;
-        if (changed || j->lease_expires - now < s->lease_s / 2)
+        if (changed || j->lease_expires - now < s->env.lease_s / 2)
             store_job_slurm_touch(j->id, j->lease_token, changed ? st : NULL, now,
-                                  s->lease_s);
-        active++;
+                                  s->env.lease_s);
+        s->active++;
     }
     /* Without squeue's word an orphan's run may be alive: picking it would start it
      * twice (fenced, but wasted), so nothing is picked until squeue answers. */
     int blind = orphans.n > 0 && !s->polled;
-    while (!stopping && !blind && now >= s->next_submit &&
-           active < (size_t)s->cfg.max_jobs) {
-        int64_t job, token;
-        if (store_job_pick(now, s->owner, s->lease_s, &job, &token) != STORE_OK)
-            break;
-        if (submit(s, job, token) != 0) {
-            s->next_submit = now + SUBMIT_BACKOFF;
-            break;
-        }
-        active++;
-    }
     free(orphans.v);
     free(mine.v);
+    return blind || now < s->next_submit;
+}
+
+static int slurm_room(struct job_executor *base)
+{
+    struct slurm_exec *s = (struct slurm_exec *)base;
+    return s->active < (size_t)s->cfg.max_jobs
+               ? (int)((size_t)s->cfg.max_jobs - s->active)
+               : 0;
+}
+
+static int slurm_submit(struct job_executor *base, int64_t job, int64_t token)
+{
+    struct slurm_exec *s = (struct slurm_exec *)base;
+    if (submit(s, job, token) != 0) {
+        s->next_submit = (int64_t)time(NULL) + SUBMIT_BACKOFF;
+        return -1;
+    }
+    s->active++;
+    return 0;
+}
+
+static int slurm_attach(struct job_executor *base, const struct job_env *env)
+{
+    ((struct slurm_exec *)base)->env = *env;
+    return 0;
+}
+
+static int slurm_running(struct job_executor *base)
+{
+    (void)base;
+    return 0; /* batch runs go on without the daemon */
 }
 
 /* ---------------------------------------------------------------- lifetime */
@@ -612,12 +649,27 @@ static void sibling(const char *sbatch, const char *name, char *out, size_t n)
         snprintf(out, n, "%s", name);
 }
 
-struct slurm_exec *slurm_exec_new(const struct slurm_config *cfg, const char *owner,
-                                  int lease_s)
+static void slurm_free(struct job_executor *base)
+{
+    struct slurm_exec *s = (struct slurm_exec *)base;
+    if (!s)
+        return;
+    free(s->strings);
+    free(s->live);
+    free(s);
+}
+
+static const struct job_executor_ops slurm_ops = {
+    .name = "slurm", .blocking = 1, .attach = slurm_attach, .poll = slurm_poll,
+    .room = slurm_room, .submit = slurm_submit, .running = slurm_running,
+    .free = slurm_free};
+
+struct job_executor *slurm_exec_new(const struct slurm_config *cfg)
 {
     struct slurm_exec *s = calloc(1, sizeof *s);
     if (!s)
         return NULL;
+    s->base.ops = &slurm_ops;
     s->cfg = *cfg;
     if (s->cfg.cpus < 1)
         s->cfg.cpus = 1;
@@ -625,41 +677,36 @@ struct slurm_exec *slurm_exec_new(const struct slurm_config *cfg, const char *ow
         s->cfg.max_jobs = 1;
     if (s->cfg.poll_s < 1)
         s->cfg.poll_s = 1;
-    s->partition = strdup(cfg->partition ? cfg->partition : "");
-    s->api_url = strdup(cfg->api_url ? cfg->api_url : "");
-    s->sbatch = strdup(cfg->sbatch && *cfg->sbatch ? cfg->sbatch : "sbatch");
-    s->linkage = strdup(cfg->linkage ? cfg->linkage : "linkage");
-    if (!s->partition || !s->api_url || !s->sbatch || !s->linkage) {
-        slurm_exec_free(s);
+    const char *v[4] = {cfg->partition ? cfg->partition : "",
+                        cfg->api_url ? cfg->api_url : "",
+                        cfg->sbatch && *cfg->sbatch ? cfg->sbatch : "sbatch",
+                        cfg->linkage ? cfg->linkage : "linkage"};
+    const char **dst[4] = {&s->partition, &s->api_url, &s->sbatch, &s->linkage};
+    size_t total = 0;
+    for (int i = 0; i < 4; i++)
+        total += strlen(v[i]) + 1;
+    char *p = s->strings = malloc(total);
+    if (!p) {
+        free(s);
         return NULL;
+    }
+    for (int i = 0; i < 4; i++) {
+        *dst[i] = p;
+        p = stpcpy(p, v[i]) + 1;
     }
     sibling(s->sbatch, "squeue", s->squeue, sizeof s->squeue);
     sibling(s->sbatch, "scancel", s->scancel, sizeof s->scancel);
     sibling(s->sbatch, "scontrol", s->scontrol, sizeof s->scontrol);
-    snprintf(s->owner, sizeof s->owner, "%s", owner);
     struct passwd pw, *res = NULL;
     char buf[1024];
     if (getpwuid_r(getuid(), &pw, buf, sizeof buf, &res) == 0 && res)
         snprintf(s->user, sizeof s->user, "%s", pw.pw_name);
     else
         snprintf(s->user, sizeof s->user, "%lu", (unsigned long)getuid());
-    s->lease_s = lease_s;
     lk_log(LK_LOG_INFO, "slurm",
            "Slurm executor: %s, partition %s, %d CPUs per run, at most %d runs, squeue "
            "every %d s; batch runs reach the API at %s and run %s",
            s->sbatch, s->partition[0] ? s->partition : "(default)", s->cfg.cpus,
            s->cfg.max_jobs, s->cfg.poll_s, s->api_url, s->linkage);
-    return s;
-}
-
-void slurm_exec_free(struct slurm_exec *s)
-{
-    if (!s)
-        return;
-    free(s->partition);
-    free(s->api_url);
-    free(s->sbatch);
-    free(s->linkage);
-    free(s->live);
-    free(s);
+    return &s->base;
 }

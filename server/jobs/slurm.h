@@ -1,14 +1,14 @@
 /*
- * The Slurm executor of the job pool (--executor slurm): instead of running CMA-ES in a
- * worker thread, each leased job is submitted with sbatch as a `linkage job-run` batch
- * run that fetches its spec from the daemon's API, posts progress and a checkpoint after
- * every generation and posts its result (server/cli/cmd_jobrun.c). The daemon side,
- * here, submits, watches the batch runs with squeue, cancels them with scancel, and
- * resubmits a run that died from the job's last checkpoint. The design is described at
- * the top of slurm.c.
+ * The Slurm executor of the job table (--executor slurm, jobs/executor.h): instead of
+ * running CMA-ES in a worker thread, each job the table leases is submitted with sbatch
+ * as a `linkage job-run` batch run that fetches its spec from the daemon's API, posts
+ * progress and a checkpoint after every generation and posts its result
+ * (server/cli/cmd_jobrun.c). The daemon side, here, submits, watches the batch runs
+ * with squeue, cancels them with scancel, and resubmits a run that died from the job's
+ * last checkpoint. The design is described at the top of slurm.c.
  *
- * Thread-safety: not thread-safe. job.c calls slurm_exec_tick() from one libuv pool
- * thread at a time, and slurm_exec_new()/slurm_exec_free() from the main thread.
+ * Thread-safety: its ops block (they run Slurm's commands); the table calls them from
+ * one thread-pool thread at a time.
  */
 #ifndef LK_SLURM_H
 #define LK_SLURM_H
@@ -26,24 +26,10 @@ struct slurm_config {
     int poll_s;            /* squeue every poll_s seconds */
 };
 
-struct slurm_exec;
+struct job_executor;
 
-/*
- * A Slurm executor for the pool whose leases are taken as `owner` for `lease_s` seconds.
- * The strings of `cfg` are copied. NULL when out of memory.
- */
-struct slurm_exec *slurm_exec_new(const struct slurm_config *cfg, const char *owner,
-                                  int lease_s);
-
-/*
- * One round, blocking (it runs Slurm's commands): adopt batch runs left by a daemon that
- * stopped, honour cancel and pause requests with scancel, keep the leases of live runs,
- * resubmit the runs squeue no longer knows, and, unless `stopping`, lease and submit
- * runnable jobs up to the limit.
- */
-void slurm_exec_tick(struct slurm_exec *s, int stopping);
-
-/* Free `s`; batch runs in flight go on (the next daemon adopts them). */
-void slurm_exec_free(struct slurm_exec *s);
+/* A Slurm executor for job_pool_start(); the strings of `cfg` are copied. NULL when out
+ * of memory. */
+struct job_executor *slurm_exec_new(const struct slurm_config *cfg);
 
 #endif
