@@ -24,6 +24,9 @@
  * store__fail() (which also records whether the storage refuses writes), except a
  * missing connection and running out of memory while copying a column, which return
  * STORE_ERROR quietly as before. On an error nothing is left for the caller to free.
+ *
+ * Thread-safety: safe from any thread; each works on the calling thread's connection,
+ * and a struct store_stmt belongs to the thread that made it.
  */
 #ifndef LK_STORE_INTERNAL_H
 #define LK_STORE_INTERNAL_H
