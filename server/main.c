@@ -25,7 +25,9 @@
 
 #include "http/http.h"
 #include "jobs/job.h"
+#include "jobs/slurm.h"
 #include "lk/io.h"
+#include "lk/log.h"
 #include "lk/opts.h"
 #include "store/store.h"
 
@@ -94,11 +96,6 @@ static void on_signal(int sig)
 {
     last_signal = sig;
     sem_post(&stop_sem);
-}
-
-static void store_log_bridge(enum store_log_level level, const char *msg)
-{
-    http_log((int)level, "%s", msg);
 }
 
 /* ------------------------------------------------------------------------------------ */
@@ -326,13 +323,13 @@ int main(int argc, char **argv)
         return parsed == LK_OPTS_HELP ? 0 : 2;
     if (!want_self_test && check_db_path(cfg.db) != 0)
         return 2;
-    cfg.log_level = http_log_parse_level(log_level);
+    cfg.log_level = lk_log_parse_level(log_level);
     if (cfg.log_level < 0)
         return fail("--log-level: '%s' is not error, warn, info or debug", log_level);
-    enum job_executor executor = JOB_EXECUTOR_LOCAL;
+    int on_slurm = 0;
     char linkage[PATH_MAX] = "";
     if (strcmp(cfg.executor, "slurm") == 0) {
-        executor = JOB_EXECUTOR_SLURM;
+        on_slurm = 1;
         if (!want_self_test && !find_program(cfg.slurm_sbatch))
             return fail("--executor slurm: cannot find the sbatch program '%s' (set "
                         "--slurm-sbatch)",
@@ -344,12 +341,11 @@ int main(int argc, char **argv)
     } else if (strcmp(cfg.executor, "local") != 0) {
         return fail("--executor: '%s' is not local or slurm", cfg.executor);
     }
-    http_log_set_level(cfg.log_level);
+    lk_log_set_level((enum lk_log_level)cfg.log_level);
     lk_io_track_json();
     json_object_seed(0);
     if (want_self_test)
         return self_test();
-    store_set_logger(store_log_bridge);
 
     char err[512];
     if (http_routes_check(err, sizeof err) != 0)
@@ -374,14 +370,14 @@ int main(int argc, char **argv)
 
     if (store_open(cfg.db, cfg.migrations, err, sizeof err) != 0)
         return fail("%s", err);
-    http_log(HTTP_LOG_INFO, "database %s at schema version %d", cfg.db,
+    lk_log(LK_LOG_INFO, "main", "database %s at schema version %d", cfg.db,
              store_schema_version());
     if (http_auth_init(2, (int)cfg.secure_cookie) != 0) {
         store_close();
         return fail("%s", "cannot initialise password hashing");
     }
     if (http_static_init(cfg.web) != 0)
-        http_log(HTTP_LOG_WARN, "web directory %s not found: serving the API only",
+        lk_log(LK_LOG_WARN, "main", "web directory %s not found: serving the API only",
                  cfg.web);
 
     struct http_config hc = {
@@ -412,18 +408,16 @@ int main(int argc, char **argv)
                                                                  : "http://%s:%d",
                  cfg.bind, port);
     }
-    struct job_config jc = {
-        .workers = (int)cfg.workers,
-        .executor = executor,
-        .slurm = {.partition = cfg.slurm_partition,
-                  .api_url = api_url,
-                  .sbatch = cfg.slurm_sbatch,
-                  .linkage = cfg.slurm_linkage,
-                  .cpus = (int)cfg.slurm_cpus,
-                  .max_jobs = (int)cfg.slurm_max_jobs,
-                  .poll_s = (int)cfg.slurm_poll},
-    };
-    struct job_pool *pool = job_pool_start(&jc);
+    struct slurm_config sc = {.partition = cfg.slurm_partition,
+                              .api_url = api_url,
+                              .sbatch = cfg.slurm_sbatch,
+                              .linkage = cfg.slurm_linkage,
+                              .cpus = (int)cfg.slurm_cpus,
+                              .max_jobs = (int)cfg.slurm_max_jobs,
+                              .poll_s = (int)cfg.slurm_poll};
+    struct job_executor *ex =
+        on_slurm ? slurm_exec_new(&sc) : job_local_new((int)cfg.workers);
+    struct job_pool *pool = ex ? job_pool_start(ex) : NULL;
     if (!pool) {
         http_server_stop(srv, 0);
         http_auth_release();
@@ -435,11 +429,11 @@ int main(int argc, char **argv)
     else
         printf("listening on http://%s:%d\n", cfg.bind, port);
     fflush(stdout);
-    if (executor == JOB_EXECUTOR_SLURM)
-        http_log(HTTP_LOG_INFO, "listening on %s:%d with %ld HTTP threads; jobs run on Slurm",
+    if (on_slurm)
+        lk_log(LK_LOG_INFO, "main", "listening on %s:%d with %ld HTTP threads; jobs run on Slurm",
                  cfg.bind, port, cfg.threads);
     else
-        http_log(HTTP_LOG_INFO, "listening on %s:%d with %ld HTTP threads, %ld workers",
+        lk_log(LK_LOG_INFO, "main", "listening on %s:%d with %ld HTTP threads, %ld workers",
                  cfg.bind, port, cfg.threads, cfg.workers);
 
     pthread_sigmask(SIG_UNBLOCK, &sigs, NULL);
@@ -449,19 +443,19 @@ int main(int argc, char **argv)
             continue; /* EINTR */
         sig = last_signal;
         if (sig == SIGHUP) {
-            http_log(HTTP_LOG_INFO, "SIGHUP ignored (nothing to reload)");
+            lk_log(LK_LOG_INFO, "main", "SIGHUP ignored (nothing to reload)");
             continue;
         }
         break;
     }
-    http_log(HTTP_LOG_INFO, "%s: stopping", sig == SIGINT ? "SIGINT" : "SIGTERM");
+    lk_log(LK_LOG_INFO, "main", "%s: stopping", sig == SIGINT ? "SIGINT" : "SIGTERM");
     http_server_stop(srv, (int)cfg.grace * 1000);
     job_pool_stop(pool);
     http_designs_release();
     http_static_release();
     http_auth_release();
     store_close();
-    http_log(HTTP_LOG_INFO, "stopped");
+    lk_log(LK_LOG_INFO, "main", "stopped");
     sem_destroy(&stop_sem);
     return 0;
 }

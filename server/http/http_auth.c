@@ -138,27 +138,6 @@ void http_auth_release(void)
 /* Tokens                                                                               */
 /* ------------------------------------------------------------------------------------ */
 
-static const char b64url[] =
-    "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789-_";
-
-/* "<prefix><43 chars of base64url of 32 random bytes>" into `out` (>= 48 bytes). */
-static int new_secret(const char *prefix, char *out, size_t n)
-{
-    uint8_t raw[33];
-    if (store_random(raw, 32) != 0)
-        return -1;
-    raw[32] = 0;
-    size_t k = (size_t)snprintf(out, n, "%s", prefix);
-    for (int i = 0; i < 33 && k + 4 < n; i += 3) {
-        uint32_t v = (uint32_t)raw[i] << 16 | (uint32_t)raw[i + 1] << 8 | raw[i + 2];
-        int chars = i == 30 ? 3 : 4; /* 32 bytes = 10 groups of 3 + 2 bytes: 43 chars */
-        for (int j = 0; j < chars; j++)
-            out[k++] = b64url[(v >> (18 - 6 * j)) & 63];
-    }
-    out[k] = '\0';
-    return 0;
-}
-
 #define SECRET_MAX 64
 
 /*
@@ -174,9 +153,8 @@ static int issue_token(struct http_request *rq, int64_t user, enum store_token_k
     int session = kind == STORE_TOKEN_SESSION;
     uint8_t h[32];
     int64_t now = now_s();
-    if (new_secret(session ? "lks_" : "lkt_", secret, SECRET_MAX) != 0)
+    if (store_secret(session ? "lks_" : "lkt_", secret, SECRET_MAX, h) != 0)
         return http_internal(rq, "random");
-    store_sha256(secret, strlen(secret), h);
     if (store_token_create(user, kind, name, h, now, now + lifetime, idle, t) != STORE_OK)
         return http_internal(rq, session ? "session create" : "token create");
     return 0;

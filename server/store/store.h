@@ -10,7 +10,8 @@
  *
  * Errors: functions return STORE_OK, a positive outcome code (STORE_NOTFOUND,
  * STORE_CONFLICT...) or STORE_ERROR for a database failure, which has been logged with
- * its SQLite message (never returned to clients).
+ * its SQLite message through the common logger (lk/log.h, component "store"; never
+ * returned to clients).
  *
  * Thread-safety: every function is safe from any thread after store_open().
  */
@@ -20,8 +21,6 @@
 #include <stddef.h>
 #include <stdint.h>
 
-struct sqlite3;
-
 enum store_status {
     STORE_OK = 0,
     STORE_NOTFOUND = 1, /* no such row, or the caller may not see it */
@@ -29,11 +28,6 @@ enum store_status {
     STORE_FORBIDDEN = 3,
     STORE_ERROR = -1,
 };
-
-enum store_log_level { STORE_LOG_ERROR, STORE_LOG_WARN, STORE_LOG_INFO, STORE_LOG_DEBUG };
-
-/* Where the store's log lines go (default: stderr); `msg` is one line without '\n'. */
-void store_set_logger(void (*fn)(enum store_log_level level, const char *msg));
 
 /* ------------------------------------------------------------------------------------ */
 /* Database                                                                             */
@@ -49,9 +43,6 @@ int store_open(const char *path, const char *migrations_dir, char *err, size_t e
 /* Stop the checkpoint thread, run a final TRUNCATE checkpoint and close. */
 void store_close(void);
 
-/* The calling thread's connection (opened on first use), or NULL on failure. */
-struct sqlite3 *store_db(void);
-
 /* Whether the calling thread's last STORE_ERROR came from storage that refuses writes
  * (disk full, read-only, I/O error); reading it clears it. */
 int store_unwritable(void);
@@ -60,20 +51,28 @@ int store_unwritable(void);
 int store_schema_version(void);
 
 /*
- * Apply migrations: the files NNNN_name.sql (or NNNN-name.sql) of `dir`, in order of
- * NNNN, those not yet recorded in schema_migrations, in one transaction. A database
- * that records a version the directory lacks is refused (it is newer than this build).
- * Returns 0 or -1 with `err` set.
+ * Apply migrations to the calling thread's connection: the files NNNN_name.sql (or
+ * NNNN-name.sql) of `dir`, in order of NNNN, those not yet recorded in
+ * schema_migrations, in one transaction. A database that records a version the
+ * directory lacks is refused (it is newer than this build). Returns 0 or -1 with `err`
+ * set.
  */
-int store_migrate(struct sqlite3 *db, const char *dir, char *err, size_t errn);
+int store_migrate(const char *dir, char *err, size_t errn);
 
 /* Job statistics for /metrics: queued and running counts (0 when unknown). */
 void store_job_counts(int64_t *queued, int64_t *running);
 
-/* SHA-256 (sha256.c). */
+/* SHA-256 of `len` bytes (secret.c, with nettle). */
 void store_sha256(const void *data, size_t len, uint8_t out[32]);
 
-/* `n` bytes from getrandom(). 0 or -1. */
+/*
+ * A new secret: `prefix` and the base64url of 256 random bits (43 characters) into
+ * `out` (`n` bytes, at least strlen(prefix) + 44), and its SHA-256, which is what the
+ * store keeps, into `hash`. 0, or -1 when no random bytes came or it does not fit.
+ */
+int store_secret(const char *prefix, char *out, size_t n, uint8_t hash[32]);
+
+/* `n` bytes (at most 256) from the kernel's random source (getentropy). 0 or -1. */
 int store_random(void *buf, size_t n);
 
 /* ------------------------------------------------------------------------------------ */
@@ -339,6 +338,14 @@ int store_job_finish(int64_t job, int64_t token, const char *state, const char *
  * which stay 'running' with an expired lease and no owner, so that the next daemon adopts
  * the run (store_job_adopt) instead of starting it again. */
 int store_job_release_leases(const char *owner);
+
+/*
+ * Expire now the leases of running jobs whose owner has died: `gone(ctx, job, owner)` is
+ * asked for each running job's lease owner and says whether it is gone (a process of
+ * this host that no longer exists), so that its job resumes without waiting out the
+ * lease.
+ */
+int store_job_reclaim(int (*gone)(void *ctx, int64_t job, const char *owner), void *ctx);
 
 /* ------------------------------------------------------------------------------------ */
 /* The Slurm executor's side (server/jobs/slurm.c, and the job-run routes)              */
