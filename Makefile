@@ -12,7 +12,8 @@ WARN    += -Werror
 endif
 LDLIBS_CORE := -lklu -llapacke -lopenblas -lm
 LDLIBS_IO   := -ljansson
-LDLIBS_D    := -lmicrohttpd -lsqlite3 -luv -largon2
+LDLIBS_D    := -lmicrohttpd -lsqlite3 -luv -largon2 -lnettle
+LDLIBS_CLI  := -lcurl
 LDFLAGS ?=
 LDFLAGS += -pthread
 
@@ -33,7 +34,7 @@ RUN_SRC    := $(wildcard server/run/*.c)
 CLI_SRC    := $(wildcard server/cli/*.c)
 DAEMON_SRC := $(wildcard server/main.c server/http/*.c server/store/*.c server/jobs/*.c)
 UNIT_SRC   := $(wildcard tests/unit/*.c tests/unit/*/*.c)
-BENCH_SRC  := $(wildcard bench/*.c)
+BENCH_SRC  := $(wildcard bench/*.c) tests/unit/core/cmaes_functions.c
 
 obj = $(patsubst %.c,$(BUILD)/obj/%.o,$(1))
 
@@ -46,8 +47,8 @@ UNIT    := $(BUILD)/test_unit
 
 PREFIX  ?= /usr/local
 
-.PHONY: all deps deps-test deps-bench run test check bench clean install test-slurm faults \
-        fuzz test-install load soak
+.PHONY: all deps deps-test deps-bench run test check check-structure bench clean install \
+        test-slurm faults fuzz test-install load soak
 all: deps $(LIBLK) $(LIBLKIO) $(LIBLKRUN) $(LINKAGE) $(if $(DAEMON_SRC),$(DAEMON)) $(UNIT)
 
 deps:
@@ -72,7 +73,7 @@ $(LIBLKRUN): $(call obj,$(RUN_SRC))
 	ar rcs $@ $^
 
 $(LINKAGE): $(call obj,$(CLI_SRC)) $(LIBLKRUN) $(LIBLKIO) $(LIBLK)
-	$(CC) $(LDFLAGS) -o $@ $^ $(LDLIBS_IO) $(LDLIBS_CORE)
+	$(CC) $(LDFLAGS) -o $@ $^ $(LDLIBS_CLI) $(LDLIBS_IO) $(LDLIBS_CORE)
 $(DAEMON): $(call obj,$(DAEMON_SRC)) $(LIBLKRUN) $(LIBLKIO) $(LIBLK)
 	$(CC) $(LDFLAGS) -o $@ $^ $(LDLIBS_D) $(LDLIBS_IO) $(LDLIBS_CORE)
 # Test-only daemon whose default SQLite VFS models the page cache and crashes on cue
@@ -89,15 +90,22 @@ run: all
 	@mkdir -p var
 	$(if $(DAEMON_SRC),$(DAEMON) --db var/linkage.db --web web,$(LINKAGE) check ../shared/characters/satyr-leg.json)
 
-# The whole suite; prints one closing line "N passed, N failed".
+# The whole suite; closes with "total: N passed, N failed, N skipped" (tests/run.sh:
+# LK_SUITES selects suites, LK_SKIP skips some deliberately; any other skip fails).
 test: deps-test all
 	@BUILD=$(BUILD) tests/run.sh
 
-# Tests plus the structural checks: the core references no I/O library.
-check: test
-	@if nm -u $(LIBLK) | grep -E ' (json_|MHD_|sqlite3_|uv_)| (printf|fprintf|puts|fopen|fwrite|exit)$$' ; then \
-	    echo "check: liblk.a references I/O symbols (above)"; exit 1; fi
-	@echo "check: liblk.a is free of I/O"
+# The structural checks: the core's ban on I/O, threads and exit (tests/check/symbols.py,
+# with liblkio.a as the control it must flag) and the layer map, includes, calls and
+# cycles (tests/check/layers.py, map in tests/check/layers.txt). Both always run.
+check-structure: all
+	@rc=0; python3 tests/check/symbols.py $(LIBLK) --control $(LIBLKIO) || rc=1; \
+	    python3 tests/check/layers.py --build $(BUILD) || rc=1; exit $$rc
+
+# The structural checks, then the whole suite: both run, and either failing fails check.
+check:
+	@rc=0; $(MAKE) --no-print-directory check-structure || rc=1; \
+	    $(MAKE) --no-print-directory test || rc=1; exit $$rc
 
 # Jobs on a real single-node Slurm (root: installs slurm-wlm and munge, starts them).
 test-slurm: all

@@ -20,6 +20,7 @@
 #include "lk/assembly.h"
 #include "lk/optimize.h"
 #include "lk/search.h"
+#include "lk/shape.h"
 #include "lk/solve.h"
 
 /* Largest document the readers accept, bytes. */
@@ -86,11 +87,14 @@ json_t *lk_io_optrun_summary_to_json(const struct lk_optrun_result *r, long long
 json_t *lk_io_parse(const char *text, size_t len, struct lk_error *err);
 
 /*
- * The nesting depth of JSON text (brackets outside strings), for refusing a document
- * nested too deep before a parser builds it: the deepest level, or the first level past
- * `cap`, where the scan stops (then its 1-based `line` and `col`, each may be NULL).
+ * Nesting depth of JSON text, from its brackets outside strings and without parsing, so
+ * that a document nested deeper than `limit` is refused before jansson builds it (the
+ * one such scan: lk_io_parse() and the daemon's body parser use it). Counting stops at
+ * the first bracket past `limit`: the result is the deepest nesting, at most limit + 1,
+ * and when it is over `limit`, `*line` and `*col` (either may be NULL) locate that
+ * bracket, from 1.
  */
-int lk_io_json_depth(const char *text, size_t len, int cap, int *line, int *col);
+int lk_io_json_depth(const char *text, size_t len, int limit, int *line, int *col);
 
 /*
  * Out-of-memory tracking for jansson, whose setters fail quietly: when an allocation
@@ -109,7 +113,13 @@ unsigned long lk_io_json_failures(void);
 /* Read a whole file (at most `max` bytes) into a NUL-terminated buffer; caller frees. */
 char *lk_io_slurp(const char *path, size_t max, size_t *len, struct lk_error *err);
 
-/* Write `len` bytes to `path` atomically (temporary file, fsync, rename). 0 or -errno. */
+/*
+ * Write `len` bytes to `path` without breaking what is there (server/io/file.c): a
+ * regular file (or a new one) is replaced atomically (temporary file in its directory,
+ * fsync, rename) and keeps its mode; a symbolic link is written through to its target; a
+ * character device, a FIFO or /dev/stdout is written directly; "-" is standard output.
+ * 0 or -errno (-EISDIR for a directory, -ENOENT for a missing directory...).
+ */
 int lk_io_write_file(const char *path, const char *data, size_t len);
 
 /* Base64 with padding of `n` bytes (caller frees), NULL when out of memory. */
@@ -117,5 +127,29 @@ char *lk_io_base64_encode(const void *data, size_t n);
 /* Decode padded base64 `s` (no whitespace) into *out (caller frees) of *n bytes. 0, -1
  * when malformed, or LK_ENOMEM. */
 int lk_io_base64_decode(const char *s, unsigned char **out, size_t *n);
+/* Base64url (RFC 4648 section 5, no padding) of `n` bytes into `out` (`outn` bytes, at
+ * least 4 * n / 3 + 2), NUL-terminated. Its length, or -1 when it does not fit. */
+int lk_io_base64url_encode(const void *data, size_t n, char *out, size_t outn);
+
+/* ---------------------------------------------------------------- shaped links
+ * The "shape" fields of the document (server/io/shape_json.c). */
+
+/*
+ * Read the "shape" fields of the components of `a` into `s` (uninitialised): one link
+ * per component with a valid shape, pins resolved by id. A shape that names a pin not
+ * on its component, has fewer than two pins or a tangent count that differs is skipped
+ * (older or edited files still load; the part is then straight). Returns 0 or LK_ENOMEM.
+ */
+int lk_shape_read(struct lk_shape *s, const struct lk_assembly *a);
+
+/*
+ * Write `s` into the components' extra fields: "shape" on every shaped component,
+ * removed from the others. Returns 0 or LK_ENOMEM.
+ */
+int lk_shape_write(const struct lk_shape *s, struct lk_assembly *a);
+
+/* The "shape" field of one link as JSON text (caller frees), or NULL when out of memory.
+ */
+char *lk_shape_link_json(const struct lk_shape_link *l, const struct lk_assembly *a);
 
 #endif
