@@ -61,8 +61,8 @@ void lk_explore_defaults(struct lk_explore_options *o);
 
 /*
  * The evaluation budget that `seconds` buy for `input` on two threads at this solver's
- * nominal speed (a fixed cost model: a cycle of N samples of an n-component mechanism
- * costs about N (2.5 + 0.25 n) microseconds), so that a budget in seconds still gives
+ * nominal speed (a fixed cost model: an evaluation of a cycle of N samples of an
+ * n-component mechanism costs about 2 N n microseconds), so that a budget in seconds still gives
  * the same result on any machine and any number of threads; more threads finish sooner.
  */
 long long lk_explore_evals_for(const struct lk_assembly *input, double seconds);

@@ -79,6 +79,10 @@ json_t *lk_io_optrun_progress_to_json(const struct lk_optrun_progress *p);
 json_t *lk_io_optrun_summary_to_json(const struct lk_optrun_result *r, long long job,
                                      long long seed);
 
+/* A number as JSON: a real when finite, null otherwise (NaN and infinities have no JSON
+ * form). Caller owns the reference; NULL when out of memory. */
+json_t *lk_io_number(double x);
+
 /*
  * Parse JSON text with the readers' limits (size, nesting depth, duplicate keys,
  * numbers that overflow); caller decrefs. NULL with `err` set on failure (LK_ENOMEM when

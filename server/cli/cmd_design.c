@@ -11,6 +11,7 @@
 #include "cli/cli.h"
 #include "lk/candidates.h"
 #include "lk/design.h"
+#include "lk/explore.h"
 #include "lk/io.h"
 
 /* Comma-separated ids of the joint motors, for messages. */
@@ -413,11 +414,123 @@ static void progress(void *ctx, int step, double rms, const char *log)
     fprintf(stderr, "best after step %d (marker_rms %.4g): %s", step, rms, last ? last : "\n");
 }
 
+static void explore_progress(void *ctx, const struct lk_explore_event *e)
+{
+    double t0 = *(const double *)ctx;
+    if (e->kind == LK_EXPLORE_TOPOLOGIES)
+        fprintf(stderr, "[%4.0f s] %d complete topologies; %d rounds of optimization\n",
+                cli_seconds() - t0, e->topologies, e->rounds);
+    else if (e->kind == LK_EXPLORE_ROUND)
+        fprintf(stderr,
+                "[%4.0f s] round %d of %d: %lld evaluations, best objective %.4g "
+                "(marker_rms %.4g, sigma_min_min %.3g, reach %.3g%s); %d go on\n",
+                cli_seconds() - t0, e->round + 1, e->rounds, e->evaluations, e->best.total,
+                e->best.marker_rms, e->best.sigma_min_min, e->best.reach,
+                e->best.feasible ? "" : ", infeasible", e->alive);
+}
+
+/* The steps of a topology's description as a JSON array of lines. */
+static json_t *steps_json(const char *log)
+{
+    json_t *a = json_array();
+    for (const char *p = log; p && *p;) {
+        const char *nl = strchr(p, '\n');
+        size_t n = nl ? (size_t)(nl - p) : strlen(p);
+        json_array_append_new(a, json_stringn(p, n));
+        p += n + (nl != NULL);
+    }
+    return a;
+}
+
+static json_t *alternative_json(const struct lk_explore_alternative *x, int rank, int full)
+{
+    json_t *o = json_pack("{s:i,s:i,s:o,s:o,s:o,s:o,s:o,s:o,s:b,s:I,s:i}", "rank", rank,
+                          "topology", x->topology, "steps", steps_json(x->description),
+                          "objective", lk_io_number(x->after.total), "marker_rms",
+                          lk_io_number(x->after.marker_rms), "sigma_min_min",
+                          lk_io_number(x->after.sigma_min_min), "reach", lk_io_number(x->after.reach),
+                          "reach_rms", lk_io_number(x->after.reach_rms), "feasible",
+                          x->after.feasible, "evaluations", (json_int_t)x->evaluations,
+                          "rounds", x->rounds);
+    if (full && o)
+        json_object_set_new(o, "assembly", lk_io_assembly_to_json(&x->assembly));
+    return o;
+}
+
+/* The alternatives document beside MECH: every topology's optimized mechanism. */
+static int write_alternatives(const char *cmd, const char *path,
+                              const struct lk_explore_result *r)
+{
+    json_t *list = json_array();
+    for (int i = 0; list && i < r->n; i++)
+        json_array_append_new(list, alternative_json(&r->alt[i], i, 1));
+    json_t *doc = json_pack("{s:s,s:i,s:o}", "format", "linkage-alternatives", "version", 1,
+                            "alternatives", list);
+    char *text = doc ? json_dumps(doc, JSON_INDENT(1) | JSON_PRESERVE_ORDER |
+                                           JSON_REAL_PRECISION(17))
+                     : NULL;
+    int rc = text ? cli_write_text(cmd, path, text) : cli_fail(cmd, "out of memory");
+    free(text);
+    json_decref(doc);
+    return rc;
+}
+
+/* design --auto --optimize: the global search of lk/explore.h. */
+static int run_explore(const char *cmd, const char *file, const char *out,
+                       const char *alt_path, struct lk_assembly *a,
+                       const struct lk_explore_options *base, double budget, long evals)
+{
+    struct lk_explore_options o = *base;
+    double t0 = cli_seconds();
+    o.evals = evals > 0 ? evals : lk_explore_evals_for(a, budget);
+    o.progress = explore_progress;
+    o.ctx = &t0;
+    struct lk_explore_result r;
+    struct lk_error err;
+    if (lk_explore(a, &o, &r, &err) != 0)
+        return cli_fail_err(cmd, file, &err);
+    int rc = cli_write_assembly(cmd, out, &r.alt[0].assembly);
+    char alt_buf[4096];
+    if (!alt_path && strcmp(out, "-") != 0) {
+        /* Beside the result: MECH with its .json (if any) replaced. */
+        size_t n = strlen(out);
+        if (n > 5 && strcmp(out + n - 5, ".json") == 0)
+            n -= 5;
+        snprintf(alt_buf, sizeof alt_buf, "%.*s.alternatives.json", (int)n, out);
+        alt_path = alt_buf;
+    }
+    if (!rc && alt_path)
+        rc = write_alternatives(cmd, alt_path, &r);
+    if (!rc) {
+        json_t *alts = json_array();
+        for (int i = 0; i < r.n; i++)
+            json_array_append_new(alts, alternative_json(&r.alt[i], i, 0));
+        const struct lk_objective_terms *b = &r.alt[0].after;
+        json_t *s = json_pack(
+            "{s:i,s:i,s:I,s:I,s:f,s:{s:o,s:o,s:o,s:o,s:o,s:b},s:o,s:o}", "topologies",
+            r.topologies, "rounds", r.rounds, "evaluations", (json_int_t)r.evaluations,
+            "budget_evaluations", (json_int_t)o.evals, "seconds", cli_seconds() - t0, "best",
+            "objective", lk_io_number(b->total), "marker_rms", lk_io_number(b->marker_rms), "sigma_min_min",
+            lk_io_number(b->sigma_min_min), "reach", lk_io_number(b->reach), "reach_rms", lk_io_number(b->reach_rms),
+            "feasible", b->feasible, "alternatives_file",
+            alt_path ? json_string(alt_path) : json_null(), "alternatives", alts);
+        cli_print_json(stdout, s, 8);
+        if (!b->feasible)
+            fprintf(stderr,
+                    "linkage design: the best design is outside the constraints "
+                    "(sigma_min_min %.3g, floor %.3g; reach %.3g, limit %.3g)\n",
+                    b->sigma_min_min, o.weights.sigma_floor, b->reach, o.weights.max_reach);
+    }
+    lk_explore_result_release(&r);
+    return rc;
+}
+
 static int run_design(int argc, char **argv)
 {
-    const char *cmd = "design", *file = NULL, *out = NULL;
-    long beam = 3, seed = 1, threads = 1, per_motor = 3;
-    int autom = 0;
+    const char *cmd = "design", *file = NULL, *out = NULL, *alt = NULL;
+    long beam = 3, seed = 1, threads = 1, per_motor = 3, evals = 0, topologies = 16;
+    int autom = 0, optimize = 0;
+    double budget = 0, max_reach = 1.0, floor = 0.02;
     struct lk_opt opts[] = {
         LK_OPT_NEEDED("INPUT", &file),
         {"--auto", NULL, LK_OPT_FLAG, &autom,
@@ -429,6 +542,25 @@ static int run_design(int argc, char **argv)
         CLI_OPT_SEED(&seed, "seed of the candidate searches (default 1)"),
         CLI_OPT_THREADS(&threads, "worker threads; the result does not depend on it "
                                   "(default 1)"),
+        {"--max-reach", "R", LK_OPT_NONNEG, &max_reach,
+         .help = "how far pins may stray from the character, in units of its L0 (default "
+                 "1; 0: no limit)"},
+        {"--optimize", NULL, LK_OPT_FLAG, &optimize,
+         .help = "search topologies globally and optimize them (PAPER.md 5.2): the best "
+                 "after optimization wins"},
+        {"--budget", "SECONDS", LK_OPT_POSITIVE, &budget,
+         .help = "--optimize: time on two threads at nominal speed (default 60 s per joint "
+                 "motor, at most 900); the same budget, the same result"},
+        {"--evals", "N", LK_OPT_INT, &evals, .lo = 1, .hi = 1000000000L,
+         .help = "--optimize: the budget as evaluations instead"},
+        {"--topologies", "K", LK_OPT_INT, &topologies, .lo = 1, .hi = 256,
+         .help = "--optimize: complete topologies optimized (default 16)"},
+        {"--sigma-floor", "S", LK_OPT_NONNEG, &floor,
+         .help = "--optimize: sigma_min the result must keep (default 0.02, or the "
+                 "start's when lower)"},
+        {"--alternatives", "FILE", LK_OPT_STRING, &alt,
+         .help = "--optimize: where to keep every topology's mechanism (default: MECH with "
+                 ".alternatives.json)"},
         {"-o", "MECH", LK_OPT_STRING, &out, .flags = LK_OPT_REQUIRED,
          .help = "the mechanism (\"-\" for standard output)"},
         LK_OPT_END};
@@ -445,8 +577,25 @@ static int run_design(int argc, char **argv)
         lk_assembly_release(&a);
         return cli_fail(cmd, "%s: nothing to design: no joint motors", file);
     }
+    if (optimize) {
+        struct lk_explore_options eo;
+        lk_explore_defaults(&eo);
+        eo.topologies = (int)topologies;
+        eo.threads = (int)threads;
+        eo.seed = (uint64_t)seed;
+        eo.weights.max_reach = max_reach;
+        eo.weights.sigma_floor = floor;
+        if (!(budget > 0)) {
+            budget = 60.0 * lk_assembly_joint_motors(&a);
+            budget = budget > 900 ? 900 : budget;
+        }
+        rc = run_explore(cmd, file, out, alt, &a, &eo, budget, evals);
+        lk_assembly_release(&a);
+        return rc;
+    }
     struct lk_design_options opt;
     lk_design_defaults(&opt);
+    opt.search.max_reach = max_reach;
     opt.beam = (int)beam;
     opt.per_motor = (int)per_motor;
     opt.threads = (int)threads;
@@ -476,13 +625,24 @@ static int run_design(int argc, char **argv)
 
 CLI_COMMAND(design, "design", "design a single-driver mechanism automatically",
             "usage: linkage design --auto INPUT [--beam W] [--per-motor K] [--seed S]\n"
-            "                      [--threads T] -o MECH\n\n"
+            "                      [--threads T] [--max-reach R] -o MECH\n"
+            "       linkage design --auto INPUT --optimize [--budget SECONDS | --evals N]\n"
+            "                      [--max-reach R] [--sigma-floor S] [--topologies K]\n"
+            "                      [--threads T] [--seed S] [--alternatives FILE] -o MECH\n\n"
             "Replace every joint motor of the character INPUT by a link without a designer:\n"
             "a beam search over which motor to replace next and which candidate to take,\n"
             "keeping the W best designs (default 3) by motion error after each step and\n"
             "trying the K best candidates per motor (default 3). Prints each step's choice\n"
             "and error on stderr, writes the best valid mechanism to MECH and a summary\n"
-            "JSON line (steps, components, marker_rms, sigma_min_min, seconds) on stdout.\n\n",
+            "JSON line (steps, components, marker_rms, sigma_min_min, seconds) on stdout.\n\n"
+            "With --optimize, the whole pipeline: the beam keeps K complete topologies, each\n"
+            "is optimized by CMA-ES with IPOP restarts in rounds of successive halving (the\n"
+            "better half by objective goes on with twice the budget), the sigma floor and\n"
+            "the reach limit held as constraints. The mechanism best after optimization\n"
+            "is written to MECH, every topology's to the alternatives file, and a summary\n"
+            "JSON line (best, alternatives: topology, objective, marker_rms,\n"
+            "sigma_min_min, reach) on stdout. Deterministic from the seed and the budget,\n"
+            "whatever the number of threads.\n\n",
             "Exit: 0 designed, 2 bad input (nothing to design, no step that leaves a valid\n"
             "mechanism).\n",
             run_design)

@@ -50,11 +50,6 @@ static void checkpoint(void *ctx, const void *blob, size_t n)
         c->write_failed = lk_io_write_file(c->checkpoint, blob, n);
 }
 
-static json_t *num(double x)
-{
-    return isfinite(x) ? json_real(x) : json_null();
-}
-
 /* Target from the motion of the assembly in `path` (a character file). */
 static int target_from_file(const char *cmd, const char *path, struct lk_target *t)
 {
@@ -175,10 +170,10 @@ static int run_optimize(int argc, char **argv)
         json_t *o = json_object();
         json_object_set_new(o, "before", lk_io_terms_to_json(&res.before));
         json_object_set_new(o, "after", lk_io_terms_to_json(&res.after));
-        json_object_set_new(o, "marker_rms_before", num(res.before.marker_rms));
-        json_object_set_new(o, "marker_rms_after", num(res.after.marker_rms));
-        json_object_set_new(o, "sigma_min_min_before", num(res.before.sigma_min_min));
-        json_object_set_new(o, "sigma_min_min_after", num(res.after.sigma_min_min));
+        json_object_set_new(o, "marker_rms_before", lk_io_number(res.before.marker_rms));
+        json_object_set_new(o, "marker_rms_after", lk_io_number(res.after.marker_rms));
+        json_object_set_new(o, "sigma_min_min_before", lk_io_number(res.before.sigma_min_min));
+        json_object_set_new(o, "sigma_min_min_after", lk_io_number(res.after.sigma_min_min));
         json_object_set_new(o, "evaluations", json_integer(res.evaluations));
         json_object_set_new(o, "generations", json_integer(res.generations));
         json_object_set_new(o, "stop", json_string(res.stop));
@@ -230,7 +225,7 @@ static int write_trials(const char *cmd, const char *path, const struct lk_assem
             json_array_append_new(pins, json_pack("[ffff]", p.pins[i].qa[0], p.pins[i].qa[1],
                                                   p.pins[i].qb[0], p.pins[i].qb[1]));
         json_array_append_new(list, json_pack("{s:i,s:s,s:o,s:o}", "trial", k, "outcome",
-                                              names[outcome[k]], "drift", num(drift[k]),
+                                              names[outcome[k]], "drift", lk_io_number(drift[k]),
                                               "pins", pins));
         lk_assembly_release(&p);
     }
@@ -300,8 +295,8 @@ static int run_robustness(int argc, char **argv)
                               tol, "tolerance_over_L0", tol / L0, "L0", L0, "trials", r.trials,
                               "locked", r.locked, "flipped", r.flipped, "ok", r.ok,
                               "failure_share", r.failure_share, "drift", "median",
-                              num(r.drift_median), "p95", num(r.drift_p95), "max",
-                              num(r.drift_max));
+                              lk_io_number(r.drift_median), "p95", lk_io_number(r.drift_p95), "max",
+                              lk_io_number(r.drift_max));
         cli_print_json(stdout, o, 6);
         if (trials_out)
             rc = write_trials(cmd, trials_out, &a, tol, (unsigned long long)seed, (int)trials,

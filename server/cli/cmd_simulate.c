@@ -36,11 +36,6 @@ static void min_median(const double *v, int n, double *mn, double *med)
     free(c);
 }
 
-static json_t *num_or_null(double x)
-{
-    return isfinite(x) ? json_real(x) : json_null();
-}
-
 static int run_simulate(int argc, char **argv)
 {
     const char *file = NULL, *out = "-";
@@ -171,14 +166,14 @@ static int run_check(int argc, char **argv)
     json_object_set_new(o, "joint_motors", json_integer(lk_assembly_joint_motors(&a)));
     json_object_set_new(o, "dof_ok", json_true());
     json_object_set_new(o, "samples", json_integer(m.samples));
-    json_object_set_new(o, "characteristic_length", num_or_null(m.characteristic_length));
-    json_object_set_new(o, "sigma_min_min", num_or_null(smin));
-    json_object_set_new(o, "sigma_min_median", num_or_null(smed));
-    json_object_set_new(o, "closure", num_or_null(m.closure));
-    json_object_set_new(o, "marker_rms", have ? num_or_null(rms) : json_null());
-    json_object_set_new(o, "marker_max", have ? num_or_null(max) : json_null());
-    json_object_set_new(o, "reach", have ? num_or_null(reach) : json_null());
-    json_object_set_new(o, "reach_rms", have ? num_or_null(reach_rms) : json_null());
+    json_object_set_new(o, "characteristic_length", lk_io_number(m.characteristic_length));
+    json_object_set_new(o, "sigma_min_min", lk_io_number(smin));
+    json_object_set_new(o, "sigma_min_median", lk_io_number(smed));
+    json_object_set_new(o, "closure", lk_io_number(m.closure));
+    json_object_set_new(o, "marker_rms", have ? lk_io_number(rms) : json_null());
+    json_object_set_new(o, "marker_max", have ? lk_io_number(max) : json_null());
+    json_object_set_new(o, "reach", have ? lk_io_number(reach) : json_null());
+    json_object_set_new(o, "reach_rms", have ? lk_io_number(reach_rms) : json_null());
     json_t *ev = json_array();
     for (int i = 0; i < m.n_events; i++) {
         json_t *e = json_object();

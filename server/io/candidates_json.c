@@ -8,14 +8,9 @@
 
 #include "lk/io.h"
 
-static json_t *num(double x)
-{
-    return isfinite(x) ? json_real(x) : json_null();
-}
-
 static json_t *pair(const double v[2])
 {
-    return json_pack("[oo]", num(v[0]), num(v[1]));
+    return json_pack("[oo]", lk_io_number(v[0]), lk_io_number(v[1]));
 }
 
 json_t *lk_candidate_to_json(const struct lk_assembly *src, const struct lk_candidate *c,
@@ -29,17 +24,17 @@ json_t *lk_candidate_to_json(const struct lk_assembly *src, const struct lk_cand
     json_object_set_new(o, "b", json_string(src->comps[c->min.b].id));
     json_object_set_new(o, "qa", pair(c->min.qa));
     json_object_set_new(o, "qb", pair(c->min.qb));
-    json_object_set_new(o, "length", num(c->min.length));
-    json_object_set_new(o, "variance", num(c->min.variance));
+    json_object_set_new(o, "length", lk_io_number(c->min.length));
+    json_object_set_new(o, "variance", lk_io_number(c->min.variance));
     json_object_set_new(o, "valid", json_boolean(c->valid));
     if (!c->valid)
         json_object_set_new(o, "reason", json_string(c->reason));
-    json_object_set_new(o, "marker_rms", c->valid ? num(c->marker_rms) : json_null());
-    json_object_set_new(o, "marker_max", c->valid ? num(c->marker_max) : json_null());
-    json_object_set_new(o, "state_rms", c->valid ? num(c->state_rms) : json_null());
-    json_object_set_new(o, "sigma_min_min", c->valid ? num(c->sigma_min_min) : json_null());
-    json_object_set_new(o, "reach", c->valid ? num(c->reach) : json_null());
-    json_object_set_new(o, "reach_rms", c->valid ? num(c->reach_rms) : json_null());
+    json_object_set_new(o, "marker_rms", c->valid ? lk_io_number(c->marker_rms) : json_null());
+    json_object_set_new(o, "marker_max", c->valid ? lk_io_number(c->marker_max) : json_null());
+    json_object_set_new(o, "state_rms", c->valid ? lk_io_number(c->state_rms) : json_null());
+    json_object_set_new(o, "sigma_min_min", c->valid ? lk_io_number(c->sigma_min_min) : json_null());
+    json_object_set_new(o, "reach", c->valid ? lk_io_number(c->reach) : json_null());
+    json_object_set_new(o, "reach_rms", c->valid ? lk_io_number(c->reach_rms) : json_null());
     json_object_set_new(o, "exact", json_boolean(c->min.exact));
     if (c->valid && !c->within_reach)
         json_object_set_new(o, "beyond_reach", json_string(c->reason));

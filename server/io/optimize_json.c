@@ -8,25 +8,25 @@
 
 #include "lk/io.h"
 
-static json_t *num(double x)
+json_t *lk_io_number(double x)
 {
     return isfinite(x) ? json_real(x) : json_null();
 }
 
 json_t *lk_io_terms_to_json(const struct lk_objective_terms *t)
 {
-    return json_pack("{s:o,s:o,s:o,s:o,s:o,s:b}", "total", num(t->total), "marker",
-                     num(t->marker), "state", num(t->state), "joint", num(t->joint),
-                     "singular", num(t->singular), "valid", t->valid);
+    return json_pack("{s:o,s:o,s:o,s:o,s:o,s:b}", "total", lk_io_number(t->total), "marker",
+                     lk_io_number(t->marker), "state", lk_io_number(t->state), "joint", lk_io_number(t->joint),
+                     "singular", lk_io_number(t->singular), "valid", t->valid);
 }
 
 json_t *lk_io_optrun_progress_to_json(const struct lk_optrun_progress *p)
 {
     return json_pack("{s:I,s:I,s:o,s:o,s:o,s:o,s:o,s:o}", "generation",
                      (json_int_t)p->generation, "evaluations", (json_int_t)p->evaluations,
-                     "best", num(p->best), "mean", num(p->mean), "sigma", num(p->sigma),
-                     "marker_rms", num(p->terms.marker_rms), "sigma_min_min",
-                     num(p->terms.sigma_min_min), "terms", lk_io_terms_to_json(&p->terms));
+                     "best", lk_io_number(p->best), "mean", lk_io_number(p->mean), "sigma", lk_io_number(p->sigma),
+                     "marker_rms", lk_io_number(p->terms.marker_rms), "sigma_min_min",
+                     lk_io_number(p->terms.sigma_min_min), "terms", lk_io_terms_to_json(&p->terms));
 }
 
 json_t *lk_io_optrun_summary_to_json(const struct lk_optrun_result *r, long long job,
@@ -36,8 +36,8 @@ json_t *lk_io_optrun_summary_to_json(const struct lk_optrun_result *r, long long
                      "job", (json_int_t)job, "evaluations", (json_int_t)r->evaluations,
                      "seed", (json_int_t)seed, "stop", r->stop, "before",
                      lk_io_terms_to_json(&r->before), "after", lk_io_terms_to_json(&r->after),
-                     "marker_rms_before", num(r->before.marker_rms), "marker_rms_after",
-                     num(r->after.marker_rms), "sigma_min_min_before",
-                     num(r->before.sigma_min_min), "sigma_min_min_after",
-                     num(r->after.sigma_min_min));
+                     "marker_rms_before", lk_io_number(r->before.marker_rms), "marker_rms_after",
+                     lk_io_number(r->after.marker_rms), "sigma_min_min_before",
+                     lk_io_number(r->before.sigma_min_min), "sigma_min_min_after",
+                     lk_io_number(r->after.sigma_min_min));
 }

@@ -33,14 +33,20 @@ void lk_explore_defaults(struct lk_explore_options *o)
 
 long long lk_explore_evals_for(const struct lk_assembly *input, double seconds)
 {
-    /* A finished mechanism has about one component more per joint motor it replaced. */
+    /* A finished mechanism has about one component more per joint motor it replaced; an
+     * evaluation (assembly on the branch, the cycle, sigma_min by Lanczos, reach) costs
+     * about 2 n microseconds a sample (measured: 6 components 10, 8 16, 20 40). */
     int n = input->n_comps + lk_assembly_joint_motors(input);
-    double per = input->samples * (2.5 + 0.25 * n) * 1e-6;
+    double per = input->samples * 2.0 * n * 1e-6;
     double evals = seconds * 2 / per;
     return evals < 1 ? 1 : (long long)evals;
 }
 
 /* ---------------------------------------------------------------- the plan */
+
+/* The least budget a topology gets in round 0: CMA-ES needs a few hundred generations of
+ * its default population to leave a design's first basin. */
+#define MIN_TASK_EVALS 2000
 
 int lk_explore_rounds(int topologies)
 {
@@ -257,6 +263,9 @@ int lk_explore(const struct lk_assembly *input, const struct lk_explore_options 
     if (rc)
         return rc;
     int n = dr.n_final;
+    /* Fewer topologies rather than round-0 tasks too short to show what one can do. */
+    while (n > 1 && o.evals / lk_explore_rounds(n) / n < MIN_TASK_EVALS)
+        n--;
     o.topologies = n;
     struct slot *slots = calloc((size_t)n + 1, sizeof *slots);
     int *alive = malloc(((size_t)n + 1) * sizeof *alive);
