@@ -24,6 +24,7 @@ struct lk_optrun_options {
     int threads;       /* default 1 */
     double sigma0;     /* in units of L0 (default 0.05) */
     int lambda;        /* 0: CMA-ES default */
+    int restarts;      /* IPOP restarts (population doubled each time), default 0 */
     struct lk_objective_weights weights;
     /* Per generation, with its checkpoint; return non-zero to stop after it (like a
      * cancel). */

@@ -50,11 +50,6 @@ static void checkpoint(void *ctx, const void *blob, size_t n)
         c->write_failed = lk_io_write_file(c->checkpoint, blob, n);
 }
 
-static json_t *num(double x)
-{
-    return isfinite(x) ? json_real(x) : json_null();
-}
-
 /* Target from the motion of the assembly in `path` (a character file). */
 static int target_from_file(const char *cmd, const char *path, struct lk_target *t)
 {
@@ -175,10 +170,10 @@ static int run_optimize(int argc, char **argv)
         json_t *o = json_object();
         json_object_set_new(o, "before", lk_io_terms_to_json(&res.before));
         json_object_set_new(o, "after", lk_io_terms_to_json(&res.after));
-        json_object_set_new(o, "marker_rms_before", num(res.before.marker_rms));
-        json_object_set_new(o, "marker_rms_after", num(res.after.marker_rms));
-        json_object_set_new(o, "sigma_min_min_before", num(res.before.sigma_min_min));
-        json_object_set_new(o, "sigma_min_min_after", num(res.after.sigma_min_min));
+        json_object_set_new(o, "marker_rms_before", lk_io_number(res.before.marker_rms));
+        json_object_set_new(o, "marker_rms_after", lk_io_number(res.after.marker_rms));
+        json_object_set_new(o, "sigma_min_min_before", lk_io_number(res.before.sigma_min_min));
+        json_object_set_new(o, "sigma_min_min_after", lk_io_number(res.after.sigma_min_min));
         json_object_set_new(o, "evaluations", json_integer(res.evaluations));
         json_object_set_new(o, "generations", json_integer(res.generations));
         json_object_set_new(o, "stop", json_string(res.stop));
@@ -210,71 +205,120 @@ CLI_COMMAND(optimize, "optimize", "optimize a mechanism's added pins with CMA-ES
 
 /* ---------------------------------------------------------------- robustness */
 
+/* Every trial's pins and outcome, so that another program can re-run the same trials. */
+static int write_trials(const char *cmd, const char *path, const struct lk_assembly *a,
+                        double tol, unsigned long long seed, int trials, const int *outcome,
+                        const double *drift)
+{
+    static const char *const names[3] = {"ok", "locked", "flipped"};
+    json_t *list = json_array();
+    for (int k = 0; list && k < trials; k++) {
+        struct lk_assembly p;
+        if (lk_assembly_copy(&p, a)) {
+            json_decref(list);
+            list = NULL;
+            break;
+        }
+        lk_robustness_perturb(&p, tol, seed, k);
+        json_t *pins = json_array();
+        for (int i = 0; i < p.n_pins; i++)
+            json_array_append_new(pins, json_pack("[ffff]", p.pins[i].qa[0], p.pins[i].qa[1],
+                                                  p.pins[i].qb[0], p.pins[i].qb[1]));
+        json_array_append_new(list, json_pack("{s:i,s:s,s:o,s:o}", "trial", k, "outcome",
+                                              names[outcome[k]], "drift", lk_io_number(drift[k]),
+                                              "pins", pins));
+        lk_assembly_release(&p);
+    }
+    json_t *doc = list ? json_pack("{s:s,s:i,s:f,s:o}", "format", "linkage-robustness-trials",
+                                   "version", 1, "tolerance", tol, "trials", list)
+                       : NULL;
+    char *text = doc ? json_dumps(doc, JSON_COMPACT | JSON_REAL_PRECISION(17)) : NULL;
+    int rc = text ? cli_write_text(cmd, path, text) : cli_fail(cmd, "out of memory");
+    free(text);
+    json_decref(doc);
+    return rc;
+}
+
 static int run_robustness(int argc, char **argv)
 {
     const char *cmd = "robustness", *file = NULL, *tol_s = NULL, *flip_s = NULL;
+    const char *trials_out = NULL;
     long trials = 100, seed = 1;
     struct lk_opt opts[] = {
         LK_OPT_NEEDED("MECH", &file),
         {"--tolerance", "T", LK_OPT_STRING, &tol_s, .flags = LK_OPT_REQUIRED,
-         .help = "largest offset of a pin coordinate: a length in file units, or a "
-                 "fraction of L such as 0.005L"},
+         .help = "largest offset of a pin coordinate: a fraction of the input's L0 such "
+                 "as 0.005L, or a length in file units"},
         {"--trials", "N", LK_OPT_INT, &trials, .lo = 1, .hi = 1000000,
          .what = "a positive integer",
          .help = "perturbed copies simulated (default 100)"},
         CLI_OPT_SEED(&seed, "seed of the perturbations (default 1)"),
-        {"--flip", "D", LK_OPT_STRING, &flip_s,
-         .help = "a marker further than D from the unperturbed motion counts as a flip "
-                 "(default 0.05L)"},
+        {"--trials-out", "FILE", LK_OPT_STRING, &trials_out,
+         .help = "write every trial's pins and outcome to FILE, for an independent check"},
+        {"--flip", "D", LK_OPT_STRING, &flip_s, .help = "gone: see above"},
         LK_OPT_END};
     struct lk_assembly a;
     int rc;
     if (cli_parse_read(cmd, opts, argc, argv, &a, &rc))
         return rc;
-    double L = a.has_target ? a.target.characteristic_length : lk_assembly_length(&a);
-    double tol, flip;
-    /* A length in file units, or a fraction of L with a trailing "L" ("0.005L"). */
-    char buf[64];
-    const char *vals[2] = {tol_s, flip_s ? flip_s : "0.05L"};
-    double *outs[2] = {&tol, &flip};
-    for (int k = 0; k < 2; k++) {
-        size_t n = strlen(vals[k]);
-        int frac = n > 1 && (vals[k][n - 1] == 'L' || vals[k][n - 1] == 'l');
-        snprintf(buf, sizeof buf, "%.*s", (int)(frac ? n - 1 : n), vals[k]);
-        if (lk_opts_double(buf, outs[k]) || *outs[k] < 0) {
-            lk_assembly_release(&a);
-            return cli_fail(cmd, "%s takes a length (file units) or a fraction of L such as "
-                            "0.005L, got '%s'",
-                            k ? "--flip" : "--tolerance", vals[k]);
-        }
-        if (frac)
-            *outs[k] *= L;
+    if (flip_s) {
+        lk_assembly_release(&a);
+        return cli_fail(cmd, "--flip is gone: a flip is a jump to another assembly branch "
+                        "now, and smooth drift is reported as its distribution");
     }
+    /* Units of the input's L0: the target's characteristic length, else the file's own. */
+    double L0 = a.has_target ? a.target.characteristic_length : lk_assembly_length(&a);
+    double tol;
+    char buf[64];
+    size_t n = strlen(tol_s);
+    int frac = n > 1 && (tol_s[n - 1] == 'L' || tol_s[n - 1] == 'l');
+    snprintf(buf, sizeof buf, "%.*s", (int)(frac ? n - 1 : n), tol_s);
+    if (lk_opts_double(buf, &tol) || tol < 0) {
+        lk_assembly_release(&a);
+        return cli_fail(cmd, "--tolerance takes a fraction of the input's L0 such as 0.005L "
+                        "(or a length in file units), got '%s'",
+                        tol_s);
+    }
+    if (frac)
+        tol *= L0;
     struct lk_robustness r;
     struct lk_error err;
-    if (lk_robustness(&a, tol, flip, (int)trials, (unsigned long long)seed, &r, &err) != 0) {
+    int *outcome = malloc((size_t)trials * sizeof *outcome);
+    double *drift = malloc((size_t)trials * sizeof *drift);
+    if (!outcome || !drift) {
+        rc = cli_fail(cmd, "out of memory");
+    } else if (lk_robustness(&a, tol, (int)trials, (unsigned long long)seed, &r, outcome, drift,
+                             &err) != 0) {
         rc = cli_fail_err(cmd, file, &err);
     } else {
-        json_t *o = json_pack("{s:f,s:f,s:i,s:i,s:i,s:i,s:i,s:f,s:f,s:f,s:f}", "tolerance", tol,
-                              "flip_threshold", flip, "trials", r.trials, "locked", r.locked,
-                              "jumped", r.jumped, "flipped", r.flipped, "ok", r.ok,
-                              "failure_share",
-                              (double)(r.locked + r.jumped + r.flipped) / r.trials,
-                              "worst_deviation", r.worst_deviation, "characteristic_length",
-                              L, "tolerance_over_L", tol / L);
+        json_t *o = json_pack("{s:f,s:f,s:f,s:i,s:i,s:i,s:i,s:f,s:{s:o,s:o,s:o}}", "tolerance",
+                              tol, "tolerance_over_L0", tol / L0, "L0", L0, "trials", r.trials,
+                              "locked", r.locked, "flipped", r.flipped, "ok", r.ok,
+                              "failure_share", r.failure_share, "drift", "median",
+                              lk_io_number(r.drift_median), "p95", lk_io_number(r.drift_p95), "max",
+                              lk_io_number(r.drift_max));
         cli_print_json(stdout, o, 6);
+        if (trials_out)
+            rc = write_trials(cmd, trials_out, &a, tol, (unsigned long long)seed, (int)trials,
+                              outcome, drift);
     }
+    free(outcome);
+    free(drift);
     lk_assembly_release(&a);
     return rc;
 }
 
 CLI_COMMAND(robustness, "robustness", "share of fabrication-perturbed copies that fail",
             "usage: linkage robustness MECH --tolerance T [--trials N] [--seed S]\n"
-            "                          [--flip D]\n\n"
-            "Perturb every pin coordinate of MECH by a uniform offset in [-T, T] (file units,\n"
-            "or a fraction of L written like 0.005L), simulate each of N trials (default\n"
-            "100) and report how many lock, jump branch, or flip to another configuration\n"
-            "(a marker strays more than D from the unperturbed motion; default 0.05L), and\n"
-            "the worst marker deviation over L (PAPER.md Fig. 11). Prints one JSON line.\n\n",
+            "                          [--trials-out FILE]\n\n"
+            "Perturb every pin coordinate of MECH by a uniform offset in [-T, T] (a fraction\n"
+            "of the input's characteristic length L0 written like 0.005L, or a length in\n"
+            "file units) in each of N trials, assemble each on the branch of the\n"
+            "unperturbed pose and simulate it through the cycle (PAPER.md Fig. 11). Prints\n"
+            "one JSON line: how many trials lock (cannot be put together, or stop moving),\n"
+            "flip (jump to another assembly branch: at t = 0, between two samples, or not\n"
+            "closing the turn), move ok, the failure share (locked + flipped), and the\n"
+            "drift of those that move (largest marker distance from the unperturbed motion\n"
+            "over L0: median, 95th percentile, max).\n\n",
             "Exit: 0 done, 2 bad input.\n",
             run_robustness)

@@ -8,6 +8,7 @@
 
 #include "cli/cli.h"
 #include "lk/io.h"
+#include "lk/reach.h"
 #include "lk/solve.h"
 
 static int cmp_double(const void *a, const void *b)
@@ -33,11 +34,6 @@ static void min_median(const double *v, int n, double *mn, double *med)
         *med = k % 2 ? c[k / 2] : 0.5 * (c[k / 2 - 1] + c[k / 2]);
     }
     free(c);
-}
-
-static json_t *num_or_null(double x)
-{
-    return isfinite(x) ? json_real(x) : json_null();
 }
 
 static int run_simulate(int argc, char **argv)
@@ -83,7 +79,7 @@ CLI_COMMAND(simulate, "simulate", "run an assembly through one crank turn, write
  * sample count. Returns a CLI exit code; fills *m.
  */
 static int check_motion(struct lk_assembly *a, const char *target_file, struct lk_motion *m,
-                        double *rms, double *max, int *have_errors)
+                        double *rms, double *max, int *have_errors, double *reach, double *reach_rms)
 {
     struct lk_error err;
     struct lk_target own = {0};
@@ -123,8 +119,11 @@ static int check_motion(struct lk_assembly *a, const char *target_file, struct l
     if (!tg) {
         *rms = *max = 0; /* the file is its own target */
         *have_errors = m->solved == m->samples;
+        *reach = *reach_rms = 0;
     } else if (lk_marker_errors(a, m, tg, rms, max) == 0) {
         *have_errors = 1;
+        if (lk_reach(a, m, tg, reach, reach_rms) != 0)
+            *reach = *reach_rms = NAN;
     }
     lk_target_release(&own);
     return 0;
@@ -150,9 +149,9 @@ static int run_check(int argc, char **argv)
         return cli_fail_err("check", file, &err);
     }
     struct lk_motion m;
-    double rms = NAN, max = NAN;
+    double rms = NAN, max = NAN, reach = NAN, reach_rms = NAN;
     int have = 0;
-    rc = check_motion(&a, target, &m, &rms, &max, &have);
+    rc = check_motion(&a, target, &m, &rms, &max, &have, &reach, &reach_rms);
     if (rc) {
         lk_assembly_release(&a);
         return rc;
@@ -167,12 +166,14 @@ static int run_check(int argc, char **argv)
     json_object_set_new(o, "joint_motors", json_integer(lk_assembly_joint_motors(&a)));
     json_object_set_new(o, "dof_ok", json_true());
     json_object_set_new(o, "samples", json_integer(m.samples));
-    json_object_set_new(o, "characteristic_length", num_or_null(m.characteristic_length));
-    json_object_set_new(o, "sigma_min_min", num_or_null(smin));
-    json_object_set_new(o, "sigma_min_median", num_or_null(smed));
-    json_object_set_new(o, "closure", num_or_null(m.closure));
-    json_object_set_new(o, "marker_rms", have ? num_or_null(rms) : json_null());
-    json_object_set_new(o, "marker_max", have ? num_or_null(max) : json_null());
+    json_object_set_new(o, "characteristic_length", lk_io_number(m.characteristic_length));
+    json_object_set_new(o, "sigma_min_min", lk_io_number(smin));
+    json_object_set_new(o, "sigma_min_median", lk_io_number(smed));
+    json_object_set_new(o, "closure", lk_io_number(m.closure));
+    json_object_set_new(o, "marker_rms", have ? lk_io_number(rms) : json_null());
+    json_object_set_new(o, "marker_max", have ? lk_io_number(max) : json_null());
+    json_object_set_new(o, "reach", have ? lk_io_number(reach) : json_null());
+    json_object_set_new(o, "reach_rms", have ? lk_io_number(reach_rms) : json_null());
     json_t *ev = json_array();
     for (int i = 0; i < m.n_events; i++) {
         json_t *e = json_object();
@@ -194,6 +195,7 @@ CLI_COMMAND(check, "check", "validate an assembly and summarise its motion in on
             "Read and validate the linkage-assembly FILE, simulate one cycle and print one\n"
             "JSON line: valid, components, pins, motors, dof_ok, sigma_min_min,\n"
             "sigma_min_median, closure, marker_rms, marker_max (marker distances to the\n"
-            "target divided by its characteristic length), and the events.\n\n",
+            "target divided by its characteristic length), reach and reach_rms (how far\n"
+            "the pins stray from the input skeleton, FORMAT.md), and the events.\n\n",
             "Exit: 0 valid, 1 simulates but invalid, 2 malformed input (message on stderr).\n",
             run_check)

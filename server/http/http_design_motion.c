@@ -114,7 +114,7 @@ int http_h_design_motion(struct http_request *rq)
         return rq->status;
     struct lk_error err;
     lk_error_clear(&err);
-    struct lk_sim_options opt = {0, 0};
+    struct lk_sim_options opt = {.samples = 0};
     struct lk_motion m;
     memset(&m, 0, sizeof m);
     int rc = lk_simulate(&a, &opt, &m, &err);

@@ -35,9 +35,10 @@ struct work {
 
 static void run_pair(struct work *w, int k)
 {
-    struct lk_minimum mins[32];
+    struct lk_minimum mins[LK_SEARCH_MAX_MINIMA];
     struct pair_result *r = &w->res[k];
-    int n = lk_search_minima(w->s, w->pairs[2 * k], w->pairs[2 * k + 1], w->opt, mins, 32);
+    int n = lk_search_minima(w->s, w->pairs[2 * k], w->pairs[2 * k + 1], w->opt, mins,
+                             LK_SEARCH_MAX_MINIMA);
     if (n < 0) {
         r->rc = n;
         return;
@@ -48,7 +49,7 @@ static void run_pair(struct work *w, int k)
         return;
     }
     for (int i = 0; i < n; i++) {
-        int rc = lk_search_validate(w->s, &mins[i], &r->c[r->n]);
+        int rc = lk_search_validate(w->s, w->opt, &mins[i], &r->c[r->n]);
         r->n++;
         if (rc) {
             r->rc = rc;
